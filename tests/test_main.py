@@ -101,6 +101,27 @@ def test_evaluate_reproduces_the_run_test_metrics(finished_run: Path, tmp_path: 
     assert "category" in capsys.readouterr().out  # the summary table
 
 
+def test_evaluate_on_validation_with_a_changed_setting(finished_run: Path, capsys) -> None:
+    """--stage val --set ...: validation scores of the same weights under a test-time setting, in
+    evaluations/, and the run's own metrics.json untouched."""
+    before = (finished_run / "metrics.json").read_text()
+    assert evaluate_main([str(finished_run), "--stage", "val", "--set", "model.noise=0.0"]) == 0
+    out = finished_run / "evaluations" / "val_model.noise=0.0.json"
+    scored = json.loads(out.read_text())
+    assert (finished_run / "metrics.json").read_text() == before
+    assert scored["evaluated_stage"] == "val" and scored["evaluation_overrides"] == ["model.noise=0.0"]
+    assert not any(k.startswith("test/") for k in scored)
+    # without noise the 4 samples coincide with the mean: best of 4 = the single prediction
+    assert scored["val/N4/minADE/all"] == pytest.approx(scored["val/N1/ADE/all"], rel=1e-6)
+    assert evaluate_main([str(finished_run), "--stage", "val", "--out", str(out)]) == 0
+    noisy = json.loads(out.read_text())
+    assert noisy["val/N4/minADE/all"] < noisy["val/N1/ADE/all"]  # noise 0.25: best of 4 beats the mean
+    assert noisy["val/N1/ADE/all"] == pytest.approx(scored["val/N1/ADE/all"], rel=1e-6)  # same weights
+    assert "val metrics" in capsys.readouterr().out
+    assert evaluate_main([str(finished_run), "--set", "model.nosie=0.0"]) == 2
+    assert "the run's config has no key 'model.nosie'" in capsys.readouterr().err
+
+
 def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsys) -> None:
     assert evaluate_main([str(tmp_path)]) == 2
     assert "is not the output folder of a loki_exp run" in capsys.readouterr().err

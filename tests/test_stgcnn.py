@@ -5,19 +5,24 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
-from scenes import fit_one_batch, make_batch
+from scenes import fit_one_batch, make_batch, make_scene
 
-from loki_exp.data.batch import SceneBatch
+from loki_exp.data.batch import SceneBatch, collate_scenes
 from loki_exp.metrics import sample_errors
 from loki_exp.models.stgcnn import SocialSTGCNN, bivariate_nll, window_graph
 
 
-def pedestrian_batch(seed: int = 0, num_scenes: int = 4, scale: float = 0.25) -> SceneBatch:
-    """make_batch at 8 -> 12 frames, shrunk to walking speeds (ETH/UCY-like displacements)."""
-    b = make_batch(seed, num_scenes=num_scenes, t_obs=8, t_fut=12, num_agents=4)
+def walking(b: SceneBatch, scale: float = 0.25) -> SceneBatch:
+    """A batch shrunk to walking speeds (ETH/UCY-like displacements)."""
     return b.replace(obs_pos=b.obs_pos * scale, fut_pos=b.fut_pos * scale, obs_vel=b.obs_vel * scale)
+
+
+def pedestrian_batch(seed: int = 0, num_scenes: int = 4, scale: float = 0.25) -> SceneBatch:
+    """make_batch at 8 -> 12 frames at walking speeds."""
+    return walking(make_batch(seed, num_scenes=num_scenes, t_obs=8, t_fut=12, num_agents=4), scale)
 
 
 def dense(graph, num_agents: int) -> torch.Tensor:
@@ -150,3 +155,49 @@ def test_invalid_frames_and_other_scenes_change_nothing() -> None:
 def test_wrong_lengths_are_reported() -> None:
     with pytest.raises(ValueError, match="set model.obs_len"):
         SocialSTGCNN(obs_len=8, pred_len=12).loss(make_batch(0, num_scenes=1))
+
+
+def test_window_batch_norm_equals_one_window_at_a_time() -> None:
+    """Each window normalised by its own statistics, running statistics updated window by window,
+    exactly as nn.BatchNorm1d fed the windows one after the other (the original's loop)."""
+    from loki_exp.models.stgcnn import WindowBatchNorm
+
+    gen = torch.Generator().manual_seed(3)
+    scene = torch.tensor([0, 0, 0, 1, 2, 2])
+    x = torch.randn(6, 5, 8, generator=gen) * torch.tensor([1.0, 2.0, 0.5, 3.0, 1.0, 1.0])[:, None, None]
+    batched = WindowBatchNorm(5, per_window=True)
+    reference = torch.nn.BatchNorm1d(5)
+    with torch.no_grad():
+        batched.weight.copy_(torch.linspace(0.5, 1.5, 5))
+        batched.bias.copy_(torch.linspace(-1, 1, 5))
+    reference.load_state_dict(batched.state_dict())
+    out = batched(x, scene)
+    expected = torch.cat([reference(x[scene == s]) for s in range(3)])
+    torch.testing.assert_close(out, expected)
+    torch.testing.assert_close(batched.running_mean, reference.running_mean)
+    torch.testing.assert_close(batched.running_var, reference.running_var)
+    assert int(batched.num_batches_tracked) == 3
+    # whole-batch statistics differ (the point of the option); eval mode is plain BatchNorm
+    assert not torch.allclose(WindowBatchNorm(5)(x, scene), out, atol=1e-3)
+    batched.eval(), reference.eval()
+    torch.testing.assert_close(batched(x, scene), reference(x))
+
+
+def test_norm_per_window_makes_a_batch_the_mean_of_its_windows() -> None:
+    """With per-window BatchNorm the loss and gradient of a batch are the mean over its windows,
+    as the original's 128 single-window passes; with batch statistics they are not."""
+    rng = np.random.default_rng(5)
+    windows = [make_scene(rng, t_obs=8, t_fut=12, scenario=f"s{i}", num_agents=3 + i) for i in range(3)]
+    batch = walking(collate_scenes(windows, agent_radius=20.0, road_radius=35.0))
+    alone = [walking(collate_scenes([w], agent_radius=20.0, road_radius=35.0)) for w in windows]
+    for per_window, should_match in ((True, True), (False, False)):
+        torch.manual_seed(0)
+        model = SocialSTGCNN(norm_per_window=per_window).train()
+        model.zero_grad()
+        model.loss(batch)["total"].backward()
+        batch_grad = [p.grad.clone() for p in model.parameters()]
+        model.zero_grad()
+        singles = [model.loss(window)["total"] / 3 for window in alone]
+        sum(singles).backward()
+        matched = all(torch.allclose(a, p.grad, atol=1e-5, rtol=1e-4) for a, p in zip(batch_grad, model.parameters()))
+        assert matched is should_match

@@ -9,3 +9,4 @@ n_txpcnn: 5
 kernel_t: 3
 graph: velocity_laplacian  # the official code's graph; position_adjacency = the paper's text
 faithful: false  # true: the official code's view-reshapes, skipped TXP layer, pdf clamp
+norm_per_window: false  # true: BatchNorm statistics of each window, as the original's one-window passes

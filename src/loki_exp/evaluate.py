@@ -1,10 +1,16 @@
-"""``python -m loki_exp.evaluate RUN_DIR``: test a finished run again from its folder, no retraining.
+"""``python -m loki_exp.evaluate RUN_DIR``: score a finished run again from its folder, no retraining.
 
 The run's own composed config (``RUN_DIR/.hydra/config.yaml``, with ``hydra.yaml`` for the
 ``${hydra:...}`` values) rebuilds the data module, model and system exactly as trained; the best
 checkpoint (or ``--ckpt last`` / a path) is tested, the summary table printed, and the test keys of
 ``RUN_DIR/metrics.json`` updated (or written to ``--out``). The test is seeded, so the numbers equal
 those the run wrote at the end of its fit.
+
+``--set KEY=VALUE`` changes the config before the rebuild (test-time settings such as PECNet's
+truncation ``model.sigma_sample`` or ``system.num_samples``; the weights still come from the
+checkpoint), and ``--stage val`` scores the validation split instead, which is where such a setting
+is chosen: never on test. Either writes ``RUN_DIR/evaluations/<stage>[_KEY=VALUE...].json`` unless
+``--out`` is given, so the run's own metrics.json keeps what the run measured.
 """
 
 from __future__ import annotations
@@ -21,8 +27,9 @@ from hydra.conf import HydraConf
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.utils import setup_globals
 from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
 
-from loki_exp.callbacks import MetricsJsonWriter
+from loki_exp.callbacks import MetricsJsonWriter, summary_table
 from loki_exp.pipeline import build_run
 
 
@@ -67,11 +74,38 @@ def find_checkpoint(run_dir: Path, which: str) -> Path:
     return path
 
 
-def evaluate(run_dir: Path, which: str = "best", out: Path | None = None) -> dict:
-    """Test ``run_dir``'s checkpoint; returns the payload written to ``out`` (default: its metrics.json)."""
-    cfg = load_run_config(run_dir)
+STAGES = ("test", "val")
+_MISSING = object()
+
+
+def apply_overrides(cfg: DictConfig, overrides: Sequence[str]) -> DictConfig:
+    """``KEY=VALUE`` dotlist overrides of keys the run's config already has (a typo is an error)."""
+    for item in overrides:
+        key, sep, _ = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        if OmegaConf.select(cfg, key, default=_MISSING) is _MISSING:
+            raise ValueError(f"--set {item!r}: the run's config has no key {key!r}")
+    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+
+
+def default_output(run_dir: Path, stage: str, overrides: Sequence[str]) -> Path:
+    """metrics.json for a plain re-test; evaluations/<stage>[_overrides].json for anything else."""
+    if stage == "test" and not overrides:
+        return run_dir / "metrics.json"
+    name = "_".join([stage, *(o.replace("/", "-") for o in overrides)])
+    return run_dir / "evaluations" / f"{name}.json"
+
+
+def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
+             overrides: Sequence[str] = ()) -> dict:
+    """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
+    ``out`` (default: :func:`default_output`)."""
+    if stage not in STAGES:
+        raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
+    cfg = apply_overrides(load_run_config(run_dir), overrides)
     checkpoint = find_checkpoint(run_dir, which)
-    out = out or run_dir / "metrics.json"
+    out = out or default_output(run_dir, stage, overrides)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False)
     writers = [cb for cb in run.callbacks if isinstance(cb, MetricsJsonWriter)]
@@ -81,8 +115,15 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None) -> dic
     writer.path = out
     if out.is_file():
         writer.base = json.loads(out.read_text())
-    writer.extra["evaluated_checkpoint"] = str(checkpoint)
-    run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False)
+    writer.extra.update(evaluated_checkpoint=str(checkpoint), evaluated_stage=stage,
+                        evaluation_overrides=list(overrides))
+    if stage == "test":
+        run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False)
+    else:
+        L.seed_everything(int(cfg.seed), workers=True)  # as the test reseeds: a repeatable draw
+        run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False)
+        writer.write(run.trainer, run.system)
+        Console().print(summary_table(run.system.results["val"], stage="val"))
     return json.loads(out.read_text())
 
 
@@ -90,11 +131,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m loki_exp.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a run's output folder (it holds .hydra/ and checkpoints/)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
-    parser.add_argument("--out", type=Path, default=None, help="metrics file (default: RUN_DIR/metrics.json)")
+    parser.add_argument("--stage", choices=STAGES, default="test", help="split to score (default: test)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a config value before rebuilding (repeatable), e.g. model.sigma_sample=1.5")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="metrics file (default: RUN_DIR/metrics.json for a plain test, else RUN_DIR/evaluations/)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="[%(levelname)s] %(name)s: %(message)s")
     try:
-        evaluate(args.run_dir, args.ckpt, args.out)
+        evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides)
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -29,8 +29,9 @@ observed position; N = 1 returns the mean.
 ``faithful=True`` reproduces the official code's quirks that change numbers (reference §4):
 the channel/time ``view`` where a permute was meant (before and after TXP-CNN), the TXP loop that
 skips its last residual layer (it exists but is never called), and the pdf clamp at 1e-20 in the
-NLL. Not reproduced (they belong to the original's one-window-per-step loop): BatchNorm statistics
-of a single window and the zero loss of every 128th window.
+NLL. ``norm_per_window=True`` reproduces the BatchNorm of the original's one-window forward passes
+on a batch (:class:`WindowBatchNorm`: statistics of each window, running statistics updated window
+after window). Not reproduced: the zero loss of every 128th window of that loop.
 """
 
 from __future__ import annotations
@@ -80,21 +81,69 @@ def window_graph(disp: Tensor, pos: Tensor, valid: Tensor, scene: Tensor, graph:
     return WindowGraph(1.0 / degree, receiver, sender, weight * norm)  # D^-1/2 (A + I) D^-1/2
 
 
+class WindowBatchNorm(nn.BatchNorm1d):
+    """BatchNorm1d over [A, C, T] whose training statistics are those of each window (scene) alone.
+
+    The original trains on one window per forward pass, so each window is normalised by its own
+    mean and variance (over its agents and steps) and the running statistics take one momentum
+    update per window. Here the windows of a batch are normalised separately and the running
+    statistics get the same sequence of updates, in scene order, in closed form:
+    r <- (1 - m)^S r + sum_k m (1 - m)^(S - k) s_k. In eval mode it is a plain BatchNorm1d.
+    ``per_window=False`` is plain BatchNorm1d over the whole batch.
+    """
+
+    def __init__(self, num_features: int, per_window: bool = False) -> None:
+        super().__init__(num_features)
+        self.per_window = per_window
+
+    def forward(self, x: Tensor, scene: Tensor | None = None) -> Tensor:
+        if not (self.training and self.per_window) or scene is None:
+            return super().forward(x)
+        num_scenes = int(scene.max()) + 1
+        count = torch.zeros(num_scenes, dtype=x.dtype, device=x.device).index_add(
+            0, scene, torch.full_like(scene, x.shape[2], dtype=x.dtype))  # values per window and channel
+        present = count > 0
+        count = count.clamp_min(1)[:, None]
+        mean = torch.zeros(num_scenes, x.shape[1], dtype=x.dtype, device=x.device).index_add(0, scene, x.sum(2)) / count
+        centred = x - mean[scene][..., None]
+        var = torch.zeros_like(mean).index_add(0, scene, (centred**2).sum(2)) / count  # biased, as BatchNorm
+        out = centred * torch.rsqrt(var[scene][..., None] + self.eps)
+        out = out * self.weight[None, :, None] + self.bias[None, :, None]
+        with torch.no_grad():
+            mean, unbiased = mean[present], (var * count / (count - 1).clamp_min(1))[present]
+            updates = mean.shape[0]
+            weight = self.momentum * (1 - self.momentum) ** torch.arange(
+                updates - 1, -1, -1, dtype=x.dtype, device=x.device)[:, None]
+            keep = (1 - self.momentum) ** updates
+            self.running_mean.mul_(keep).add_((weight * mean).sum(0))
+            self.running_var.mul_(keep).add_((weight * unbiased).sum(0))
+            self.num_batches_tracked.add_(updates)
+        return out
+
+
 class STGCNBlock(nn.Module):
     """Spatial graph conv then temporal conv, with a residual branch (features [A, C, T])."""
 
-    def __init__(self, c_in: int, c_out: int, kernel_t: int = 3, dropout: float = 0.0) -> None:
+    def __init__(self, c_in: int, c_out: int, kernel_t: int = 3, dropout: float = 0.0,
+                 norm_per_window: bool = False) -> None:
         super().__init__()
         self.gcn = nn.Conv1d(c_in, c_out, 1)
-        self.tcn = nn.Sequential(
-            nn.BatchNorm1d(c_out), nn.PReLU(), nn.Conv1d(c_out, c_out, kernel_t, padding=kernel_t // 2),
-            nn.BatchNorm1d(c_out), nn.Dropout(dropout),
-        )
-        self.residual = nn.Identity() if c_in == c_out else nn.Sequential(nn.Conv1d(c_in, c_out, 1), nn.BatchNorm1d(c_out))
+        self.norm_in = WindowBatchNorm(c_out, norm_per_window)
+        self.act = nn.PReLU()
+        self.tcn = nn.Conv1d(c_out, c_out, kernel_t, padding=kernel_t // 2)
+        self.norm_out = WindowBatchNorm(c_out, norm_per_window)
+        self.dropout = nn.Dropout(dropout)
+        self.has_residual_conv = c_in != c_out
+        if self.has_residual_conv:
+            self.residual = nn.Conv1d(c_in, c_out, 1)
+            self.residual_norm = WindowBatchNorm(c_out, norm_per_window)
         self.out = nn.PReLU()
 
-    def forward(self, x: Tensor, graph: WindowGraph) -> Tensor:
-        return self.out(self.tcn(graph.aggregate(self.gcn(x))) + self.residual(x))
+    def forward(self, x: Tensor, graph: WindowGraph, scene: Tensor) -> Tensor:
+        h = self.act(self.norm_in(graph.aggregate(self.gcn(x)), scene))
+        h = self.dropout(self.norm_out(self.tcn(h), scene))
+        skip = self.residual_norm(self.residual(x), scene) if self.has_residual_conv else x
+        return self.out(h + skip)
 
 
 class NodeAxisConv(nn.Module):
@@ -125,6 +174,7 @@ class SocialSTGCNN(ForecastModel):
         kernel_t: int = 3,
         graph: str = "velocity_laplacian",
         faithful: bool = False,
+        norm_per_window: bool = False,
     ) -> None:
         super().__init__()
         if graph not in GRAPHS:
@@ -132,7 +182,8 @@ class SocialSTGCNN(ForecastModel):
         self.obs_len, self.pred_len, self.hidden = obs_len, pred_len, hidden
         self.graph, self.faithful = graph, faithful
         self.st_gcns = nn.ModuleList(
-            [STGCNBlock(2 if k == 0 else hidden, hidden, kernel_t) for k in range(n_stgcnn)]
+            [STGCNBlock(2 if k == 0 else hidden, hidden, kernel_t, norm_per_window=norm_per_window)
+             for k in range(n_stgcnn)]
         )
         self.tpcnns = nn.ModuleList([NodeAxisConv(obs_len if k == 0 else pred_len, pred_len) for k in range(n_txpcnn)])
         self.prelus = nn.ModuleList([nn.PReLU() for _ in range(n_txpcnn)])
@@ -156,7 +207,7 @@ class SocialSTGCNN(ForecastModel):
                              batch.scene, self.graph)
         x = disp.transpose(1, 2)  # [A, 2, T_obs]
         for block in self.st_gcns:
-            x = block(x, graph)
+            x = block(x, graph, batch.scene)
         num_agents = x.shape[0]
         # TXP-CNN takes time as channels: [A, T_obs, C]
         x = x.reshape(num_agents, self.obs_len, self.hidden) if self.faithful else x.transpose(1, 2)
