@@ -139,7 +139,7 @@ def test_runs_with_other_settings_are_not_averaged_as_seeds(tmp_path):
             "\n".join(f"- {o}" for o in ["+experiment=ours", f"seed={seed}", *extra]) + "\n")
 
     run("a", 1, [])
-    run("b", 2, [])
+    run("b", 2, ["logger=csv", "~callbacks.progress_bar", "hydra.run.dir=x"])  # logging only: same method
     run("c", 3, ["debug=smoke"])
     frame = load_runs([tmp_path]).set_index("seed")
     assert frame.loc[1, "experiment"] == frame.loc[2, "experiment"] == "ours"

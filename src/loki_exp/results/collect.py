@@ -16,6 +16,8 @@ log = logging.getLogger(__name__)
 IDENTITY = ("experiment", "model", "data", "seed", "protocol")
 #: Overrides that are columns of the tables (or the seeds averaged over), not settings of a method.
 TABLE_KEYS = ("seed", "+experiment", "experiment", "data.split", "model.oracle_intention_hz")
+#: Overrides that change what a run logs or shows, not what it trains or measures.
+PRESENTATION_KEYS = ("logger", "callbacks.progress_bar", "callbacks.bev_plots", "callbacks.summary_table")
 
 
 class RunFileError(ValueError):
@@ -70,9 +72,9 @@ def read_run(path: Path) -> dict[str, Any]:
 
 
 def run_settings(overrides: Iterable[str]) -> str:
-    """The command-line overrides that change a method (all but seeds and table columns)."""
-    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in {k.lstrip("+") for k in TABLE_KEYS}
-            and not o.startswith("hydra.")]
+    """The command-line overrides that change a method (all but seeds, table columns, logging)."""
+    ignored = {k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS}
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in ignored and not o.startswith("hydra.")]
     return " ".join(sorted(kept))
 
 
