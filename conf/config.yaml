@@ -39,4 +39,4 @@ system:  # loki_exp.system.ForecastSystem (the model is passed in by the entry p
   scheduler_monitor: ${optimized_metric}
   num_samples: [1, 20]  # N of the paper's Tables 2 and 3
   protocol: per_agent  # best-of-N: per_agent | joint | endpoint (PECNet); named in every table
-  extra_protocols: [joint, endpoint]  # also computed, logged as minADE_<protocol>
+  extra_protocols: [per_agent, joint, endpoint]  # also logged as minADE_<protocol> (the primary too)

@@ -127,6 +127,28 @@ def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsy
     assert "is not the output folder of a loki_exp run" in capsys.readouterr().err
 
 
+LOKI_FORMAT_METHODS = ("ours_ic_sg", "sgan", "stgcnn", "pecnet", "evolvegraph")
+
+
+def test_every_method_writes_the_same_metrics_json_keys(tmp_path: Path) -> None:
+    """The LOKI model and the four baselines train and test on LOKI-format scenes (vehicles and
+    pedestrians) and leave the same keys: every protocol, and intention keys (null for baselines)."""
+    keys = {}
+    for method in LOKI_FORMAT_METHODS:
+        run_dir = tmp_path / method
+        run_in_process(SEARCHPATH, f"+experiment={method}", "data=scenes", "trainer.max_epochs=1", "logger=none",
+                       f"hydra.run.dir={run_dir}")
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+        keys[method] = {k for k in metrics if k.startswith(("val/", "test/"))}
+        assert metrics["test/N20/count/vehicle"] > 0 and metrics["test/N20/count/pedestrian"] > 0
+        assert 0 < metrics["test/N20/minADE_per_agent/all"] <= metrics["test/N20/minADE_joint/all"]
+        has_intentions = metrics["test/N1/intent_acc/vehicle"] is not None
+        assert has_intentions == (method == "ours_ic_sg"), method
+    assert len(keys["ours_ic_sg"]) > 300
+    for method in LOKI_FORMAT_METHODS[1:]:
+        assert keys[method] == keys["ours_ic_sg"], (method, sorted(keys[method] ^ keys["ours_ic_sg"])[:6])
+
+
 def test_bad_config_exits_nonzero_with_the_reason(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as exit_info:
         run_in_process(SEARCHPATH, "+experiment=tiny_a", "system.protocol=best", f"hydra.run.dir={tmp_path}")

@@ -148,12 +148,29 @@ def test_intention_accuracy_step_accuracy_and_confusion_by_hand() -> None:
     assert metrics.results()["intent_acc/pedestrian"].item() == pytest.approx(1.0)
 
 
-def test_models_without_intentions_give_no_intention_keys() -> None:
+def test_models_without_intentions_get_the_same_keys_with_nan_accuracy() -> None:
     batch, traj = hand_batch()
     metrics = ForecastMetrics(num_samples=1, horizon=2, protocol="per_agent")
     metrics.update(Forecast(traj=traj[:1]), batch)
     keys = metrics.results()
-    assert "ADE/all" in keys and not any(k.startswith("intent") for k in keys)
+    assert "ADE/all" in keys and not any("_per_agent" in k for k in keys)  # N = 1: no protocol
+    for agent_type in ("vehicle", "pedestrian"):
+        assert math.isnan(keys[f"intent_acc/{agent_type}"].item())
+        assert math.isnan(keys[f"intent_acc_step/{agent_type}/02"].item())
+        assert keys[f"intent_count/{agent_type}"].item() == 0
+        assert keys[f"intent_confusion/{agent_type}"].sum().item() == 0
+
+
+def test_every_protocol_is_also_named_and_the_primary_is_the_plain_key() -> None:
+    batch, traj = hand_batch()
+    metrics = ForecastMetrics(num_samples=2, horizon=2, protocol="joint", extra_protocols=("per_agent", "endpoint"))
+    metrics.update(Forecast(traj=traj), batch)
+    keys = metrics.results()
+    for group in ("all", "pedestrian"):
+        for name in ("minADE", "minFDE"):
+            assert keys[f"{name}/{group}"].item() == keys[f"{name}_joint/{group}"].item()
+            assert {f"{name}_{p}/{group}" for p in ("per_agent", "joint", "endpoint")} <= set(keys)
+    assert keys["minADE_per_agent/all"].item() <= keys["minADE_joint/all"].item()
 
 
 def test_sum_states_merge_like_a_ddp_reduction() -> None:

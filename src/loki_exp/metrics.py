@@ -25,6 +25,7 @@ intention figures read (the goal sample that best explains the future).
 
 from __future__ import annotations
 
+import warnings
 from typing import Sequence
 
 import torch
@@ -202,8 +203,11 @@ class ForecastMetrics(torch.nn.Module):
     """Every metric of one evaluation setting (one N): trajectories under each protocol, intentions.
 
     ``results()`` gives flat keys relative to ``<stage>/N<k>/``: ``minADE/vehicle`` for the primary
-    protocol, ``minADE_joint/vehicle`` for an extra one, ``intent_acc/vehicle``,
-    ``intent_acc_step/vehicle/07``, ``intent_confusion/vehicle`` (a matrix), ``count/all``.
+    protocol and, for K > 1, ``minADE_<protocol>/vehicle`` for the primary and every extra one,
+    ``intent_acc/vehicle``, ``intent_acc_step/vehicle/07``, ``intent_confusion/vehicle`` (a matrix),
+    ``count/all``. Every key is there whatever the model predicts (intention accuracy NaN for a
+    model without intention heads), so every method's metrics.json has the same keys and any
+    table can name a protocol without knowing each run's primary one.
     """
 
     def __init__(self, num_samples: int, horizon: int, protocol: str, extra_protocols: Sequence[str] = ()) -> None:
@@ -232,7 +236,6 @@ class ForecastMetrics(torch.nn.Module):
         ade_name, fde_name = best_of_names(self.num_samples)
         out: dict[str, Tensor] = {}
         for protocol, metric in self.trajectory.items():
-            suffix = "" if protocol == self.protocol else f"_{protocol}"
             for key, value in metric.compute().items():
                 kind, group = key.split("/", 1)
                 if kind == "count":
@@ -240,9 +243,13 @@ class ForecastMetrics(torch.nn.Module):
                         out[f"count/{group}"] = value
                     continue
                 name = ade_name if kind == "ADE" else fde_name
-                out[f"{name}{suffix}/{group}"] = value
+                if protocol == self.protocol:
+                    out[f"{name}/{group}"] = value
+                if self.num_samples > 1:
+                    out[f"{name}_{protocol}/{group}"] = value
         for metric in self.intention.values():
-            if metric.update_called:
+            with warnings.catch_warnings():  # never updated for a model without intention heads: NaN, count 0
+                warnings.filterwarnings("ignore", message="The ``compute`` method of metric", category=UserWarning)
                 out.update(metric.compute())
         return out
 

@@ -37,8 +37,8 @@ class ForecastSystem(L.LightningModule):
     :param scheduler: an optional partial LR scheduler taking an optimiser.
     :param scheduler_monitor: the metric a plateau scheduler watches.
     :param num_samples: the N of each evaluation setting (paper: 1 and 20).
-    :param protocol: the primary best-of-N protocol (plain ``minADE`` keys); ``extra_protocols``
-        are logged too, as ``minADE_<protocol>``.
+    :param protocol: the primary best-of-N protocol (plain ``minADE`` keys); it and the
+        ``extra_protocols`` (default: all) are logged as ``minADE_<protocol>`` too.
     :param horizon: future steps; read from the data module at setup when not given.
     """
 
@@ -50,7 +50,7 @@ class ForecastSystem(L.LightningModule):
         scheduler_monitor: str = "val/N20/minADE/all",
         num_samples: Sequence[int] = (1, 20),
         protocol: str = "per_agent",
-        extra_protocols: Sequence[str] = ("joint", "endpoint"),
+        extra_protocols: Sequence[str] = PROTOCOLS,
         horizon: int | None = None,
     ) -> None:
         super().__init__()

@@ -11,3 +11,6 @@ agent_radius: 20.0
 road_radius: 35.0
 oversample: false
 num_workers: 0
+windows:  # read by the real models' configs (${data.windows.obs_len}); RandomScenes makes 15 + 25 frames
+  obs_len: 15
+  pred_len: 25
