@@ -20,6 +20,10 @@ seed: 42
 # Training length. Experiments and sweeps set `epochs`, never trainer.max_epochs: debug presets set
 # trainer.max_epochs and must win over an experiment, which Hydra applies after them.
 epochs: 20
+# Experiments that define `schedules:` (the ETH/UCY baselines) take their epochs (and what else the
+# schedule changes) from `schedules.<schedule>`: `paper` = the published schedule, `cpu` = what one
+# core of a 2-core machine allows in under an hour per split (docs/baselines_ethucy.md).
+schedule: paper
 train: true
 test: true
 ckpt_path: null  # resume: a checkpoint path, or "last" to continue this run folder's last.ckpt

@@ -193,6 +193,26 @@ def test_sweep_files_compose_and_name_existing_experiments(sweep: str, profile: 
                                                 "paper": 5 if sweep != "ethucy" else 3}[profile]
     if profile == "smoke":
         assert params.debug in ("smoke", "limit")
+    if sweep == "ethucy" and profile == "cpu":
+        assert params.schedule == "cpu"
+
+
+ETHUCY_SCHEDULES = {  # experiment: (paper epochs, cpu epochs)
+    "sgan_ethucy": (300, 60), "stgcnn_ethucy": (250, 250), "pecnet_ethucy": (650, 100), "evolvegraph_ethucy": (120, 14)}
+
+
+@pytest.mark.parametrize("experiment", sorted(ETHUCY_SCHEDULES))
+def test_ethucy_experiments_take_their_epochs_from_the_chosen_schedule(experiment: str) -> None:
+    paper, cpu = ETHUCY_SCHEDULES[experiment]
+    assert composed(f"+experiment={experiment}").trainer.max_epochs == paper
+    cfg = composed(f"+experiment={experiment}", "schedule=cpu")
+    assert cfg.trainer.max_epochs == cpu
+    assert composed(f"+experiment={experiment}", "schedule=cpu", "epochs=3").trainer.max_epochs == 3
+    if experiment == "pecnet_ethucy":
+        assert cfg.system.optimizer.lr == pytest.approx(1e-3)
+        assert composed(f"+experiment={experiment}").system.optimizer.lr == pytest.approx(3e-4)
+    if experiment == "evolvegraph_ethucy":
+        assert cfg.model.static_steps == 150
 
 
 @pytest.mark.slow

@@ -12,8 +12,11 @@ data:
 model:
   input_scale: 1.0  # pedestrians: metres
   reencode_every: 4  # 1.6 s at 2.5 Hz
-  static_steps: 700  # ~20 epochs of ZARA1 (36 batches of 64 windows)
+  static_steps: ${schedules.${schedule}.static_steps}  # optimisation steps with the static graph
 system:
   lr: 1.0e-3
   protocol: per_agent
-epochs: 120  # not trainer.max_epochs, so that debug presets still win
+schedules:  # paper: the unofficial 20 static + 100 dynamic epochs (36 batches of 64 ZARA1 windows)
+  paper: {epochs: 120, static_steps: 700}
+  cpu: {epochs: 14, static_steps: 150}  # ~4 static + 10 dynamic epochs, about an hour on one core
+epochs: ${schedules.${schedule}.epochs}  # not trainer.max_epochs, so that debug presets still win

@@ -4,8 +4,8 @@
 # Adam 3e-4, 650 epochs, ~512 people per batch, the KLD summed over the batch (faithful). ETH/UCY
 # specifics the authors never released (reference/baselines.md §5): data_scale 170 (the repo's ETH
 # notebook; maintainers quote 150-190), social radius 5 m (the original: 100 px on SDD).
-# Scored with PECNet's endpoint-selected protocol. The CPU runs (docs/baselines_ethucy.md) shorten
-# the schedule on the command line: epochs=..., system.lr=1e-3.
+# Scored with PECNet's endpoint-selected protocol. `schedule=cpu` gives the shorter schedule the
+# CPU runs of docs/baselines_ethucy.md used.
 defaults:
   - override /data: ethucy
   - override /model: pecnet
@@ -18,8 +18,11 @@ model:
   social_radius: 5.0
   faithful: true  # KLD summed over the batch: the published numbers' code path (mean-KLD diverges, see docs)
 system:
-  lr: 3.0e-4
+  lr: ${schedules.${schedule}.lr}
   protocol: endpoint
-epochs: 650  # not trainer.max_epochs, so that debug presets still win
+schedules:  # optimal.yaml: 650 epochs at 3e-4; cpu: ~100 epochs at 1e-3, ~45 CPU minutes per split
+  paper: {epochs: 650, lr: 3.0e-4}
+  cpu: {epochs: 100, lr: 1.0e-3}
+epochs: ${schedules.${schedule}.epochs}  # not trainer.max_epochs, so that debug presets still win
 trainer:
   gradient_clip_val: null  # the original does not clip

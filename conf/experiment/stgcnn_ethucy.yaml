@@ -3,7 +3,7 @@
 # (train.sh / args.pkl): SGD lr 0.01 without momentum, StepLR(150 epochs, 0.2), 250 epochs, a
 # gradient step per 128 windows (here: a batch of 128 windows; the original accumulates 128 single-
 # window passes), model selection on validation. Scored per agent (its test.py).
-# The CPU sweep (sweeps/baselines_ethucy.yaml) shortens the schedule; see docs/baselines_ethucy.md.
+# The full schedule fits a CPU (`schedule=cpu` keeps it); see docs/baselines_ethucy.md.
 defaults:
   - override /data: ethucy
   - override /model: stgcnn
@@ -25,6 +25,9 @@ system:
     step_size: 150
     gamma: 0.2
   protocol: per_agent
-epochs: 250  # train.sh; no gradient clipping in train.py
+schedules:  # train.sh: 250 epochs; no gradient clipping in train.py. 3-8 CPU minutes per split.
+  paper: {epochs: 250}
+  cpu: {epochs: 250}
+epochs: ${schedules.${schedule}.epochs}
 trainer:
   gradient_clip_val: null
