@@ -198,7 +198,7 @@ def test_sweep_files_compose_and_name_existing_experiments(sweep: str, profile: 
 
 
 ETHUCY_SCHEDULES = {  # experiment: (paper epochs, cpu epochs)
-    "sgan_ethucy": (300, 60), "stgcnn_ethucy": (250, 250), "pecnet_ethucy": (650, 100), "evolvegraph_ethucy": (120, 14)}
+    "sgan_ethucy": (300, 60), "stgcnn_ethucy": (250, 250), "pecnet_ethucy": (650, 100), "evolvegraph_ethucy": (120, 5)}
 
 
 @pytest.mark.parametrize("experiment", sorted(ETHUCY_SCHEDULES))
@@ -212,7 +212,7 @@ def test_ethucy_experiments_take_their_epochs_from_the_chosen_schedule(experimen
         assert cfg.system.optimizer.lr == pytest.approx(1e-3)
         assert composed(f"+experiment={experiment}").system.optimizer.lr == pytest.approx(3e-4)
     if experiment == "evolvegraph_ethucy":
-        assert cfg.model.static_steps == 150
+        assert cfg.model.static_steps == 36
 
 
 @pytest.mark.slow

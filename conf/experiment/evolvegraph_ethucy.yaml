@@ -18,5 +18,5 @@ system:
   protocol: per_agent
 schedules:  # paper: the unofficial 20 static + 100 dynamic epochs (36 batches of 64 ZARA1 windows)
   paper: {epochs: 120, static_steps: 700}
-  cpu: {epochs: 14, static_steps: 150}  # ~4 static + 10 dynamic epochs, about an hour on one core
+  cpu: {epochs: 5, static_steps: 36}  # 1 static + 4 dynamic epochs: ~18 CPU s per batch, ~1 h on one core
 epochs: ${schedules.${schedule}.epochs}  # not trainer.max_epochs, so that debug presets still win
