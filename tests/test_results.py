@@ -88,6 +88,7 @@ def test_annotation_frequency_and_ethucy_tables(runs_dir: Path) -> None:
     assert eth.loc["sgan_ethucy", "eth"] == "0.75/1.45" and eth.loc["sgan_ethucy", "hotel"] == "-"
     assert eth.loc["sgan_ethucy", "AVG"] == "-"  # not all five splits
     assert eth.loc["Social-STGCNN (paper Tab. 1)", "AVG"] == "0.44/0.75"
+    assert eth.loc["S-GAN 20V-20 (repo MODEL_ZOO)", "AVG"] == "0.48/0.96"  # (0.71+0.48+0.56+0.34+0.31)/5
     assert eth.loc["sgan_ethucy", "protocol"] == "joint"
 
 
