@@ -100,8 +100,7 @@ class WindowBatchNorm(nn.BatchNorm1d):
         if not (self.training and self.per_window) or scene is None:
             return super().forward(x)
         num_scenes = int(scene.max()) + 1
-        count = torch.zeros(num_scenes, dtype=x.dtype, device=x.device).index_add(
-            0, scene, torch.full_like(scene, x.shape[2], dtype=x.dtype))  # values per window and channel
+        count = torch.bincount(scene, minlength=num_scenes).to(x.dtype) * x.shape[2]  # values per window
         present = count > 0
         count = count.clamp_min(1)[:, None]
         mean = torch.zeros(num_scenes, x.shape[1], dtype=x.dtype, device=x.device).index_add(0, scene, x.sum(2)) / count

@@ -18,6 +18,7 @@ IDENTITY = ("experiment", "model", "data", "seed", "protocol")
 TABLE_KEYS = ("seed", "+experiment", "experiment", "data.split", "model.oracle_intention_hz")
 #: Overrides that change what a run logs or shows, not what it trains or measures.
 PRESENTATION_KEYS = ("logger", "callbacks.progress_bar", "callbacks.bev_plots", "callbacks.summary_table")
+_NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS)
 
 
 class RunFileError(ValueError):
@@ -73,8 +74,7 @@ def read_run(path: Path) -> dict[str, Any]:
 
 def run_settings(overrides: Iterable[str]) -> str:
     """The command-line overrides that change a method (all but seeds, table columns, logging)."""
-    ignored = {k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS}
-    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in ignored and not o.startswith("hydra.")]
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in _NOT_SETTINGS and not o.startswith("hydra.")]
     return " ".join(sorted(kept))
 
 
