@@ -128,6 +128,7 @@ class Forecast:
     traj: Tensor  # [K, A, T_fut, 2]
     vehicle_intent_logits: Tensor | None = None  # [K, A, T_fut, 8]
     pedestrian_intent_logits: Tensor | None = None  # [K, A, T_fut, 5]
+    sample_prob: Tensor | None = None  # [K, A], sums to 1 over K (Brier-minFDE); None: uniform 1/K
 
     @property
     def num_samples(self) -> int:
