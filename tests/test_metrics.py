@@ -10,7 +10,10 @@ import torch
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
-from loki_exp.metrics import ForecastMetrics, IntentionAccuracy, TrajectoryErrors, sample_errors
+from loki_exp.metrics import (
+    KDE_BANDWIDTH_FLOOR, KDE_LOG_PDF_LOWER_BOUND, ForecastMetrics, IntentionAccuracy, SampleQuality,
+    TrajectoryErrors, kde_log_density, sample_errors,
+)
 from scenes import make_scene
 
 PED, VEH = schema.PEDESTRIAN, schema.VEHICLE
@@ -189,6 +192,14 @@ def test_sum_states_merge_like_a_ddp_reduction() -> None:
         parts[0].merge_state(parts[1])
         for key, value in whole.compute().items():
             assert parts[0].compute()[key].item() == pytest.approx(value.item(), nan_ok=True), (protocol, key)
+    prob = torch.softmax(torch.randn(3, full.num_agents, generator=torch.Generator().manual_seed(1)), 0)
+    whole, parts = SampleQuality(), [SampleQuality(), SampleQuality()]
+    whole.update(traj, full, prob)
+    parts[0].update(traj[:, :8], halves[0], prob[:, :8])
+    parts[1].update(traj[:, 8:], halves[1], prob[:, 8:])
+    parts[0].merge_state(parts[1])
+    for key, value in whole.compute().items():
+        assert parts[0].compute()[key].item() == pytest.approx(value.item(), nan_ok=True), key
 
 
 def test_wrong_class_count_is_a_clear_error() -> None:
@@ -196,3 +207,138 @@ def test_wrong_class_count_is_a_clear_error() -> None:
     metric = IntentionAccuracy("vehicle", horizon=2)
     with pytest.raises(ValueError, match="vehicle intention logits have 5 classes, expected 8"):
         metric.update(torch.zeros(1, 5, 2, 5), batch, torch.zeros(5, dtype=torch.long))
+
+
+# ------------------------------------------------------------------- intentions: scored classes only
+def test_unscored_classes_are_never_predicted_even_with_the_largest_logit() -> None:
+    batch, traj = hand_batch()
+    veh, ped = intention_logits(batch)
+    veh[..., schema.VEHICLE_CUT_IN] += 10.0  # untrained logits that would win every argmax
+    veh[..., schema.VEHICLE_NONE] += 9.0
+    ped[..., schema.PEDESTRIAN_NONE] += 10.0
+    metrics = ForecastMetrics(num_samples=2, horizon=2, protocol="per_agent")
+    metrics.update(Forecast(traj=traj, vehicle_intent_logits=veh, pedestrian_intent_logits=ped), batch)
+    got = metrics.results()
+    # the same scores as with plain logits (test above): the scored classes' argmax is unchanged
+    assert got["intent_acc/vehicle"].item() == pytest.approx(2 / 3)
+    assert got["intent_acc/pedestrian"].item() == pytest.approx(0.5)
+    assert got["intent_confusion/vehicle"][:, schema.VEHICLE_CUT_IN:].sum().item() == 0
+    assert got["intent_confusion/pedestrian"][:, schema.PEDESTRIAN_NONE].sum().item() == 0
+
+
+def test_balanced_accuracy_is_the_mean_recall_of_the_scored_classes_present() -> None:
+    batch, traj = hand_batch()
+    # scored vehicle frames: agent 1 gt (0, 0), agent 2 gt (0, 3); all predicted Moving (0)
+    # -> accuracy 3/4, recall Moving 3/3 and Lane change 0/1 -> balanced accuracy 1/2.
+    # pedestrian agent 0: gt (1, 2), predicted (1, 1) -> accuracy 1/2, recalls 1 and 0 -> 1/2
+    batch = batch.replace(fut_intent=torch.tensor([[1, 2], [0, 0], [0, 3], [6, 6], [4, 4]]))
+    veh = torch.nn.functional.one_hot(torch.zeros(1, 5, 2, dtype=torch.long), schema.NUM_VEHICLE_INTENTS).float()
+    ped = torch.nn.functional.one_hot(torch.ones(1, 5, 2, dtype=torch.long), schema.NUM_PEDESTRIAN_INTENTS).float()
+    metrics = ForecastMetrics(num_samples=1, horizon=2, protocol="per_agent")
+    metrics.update(Forecast(traj=traj[:1], vehicle_intent_logits=veh, pedestrian_intent_logits=ped), batch)
+    got = metrics.results()
+    assert got["intent_acc/vehicle"].item() == pytest.approx(0.75)
+    assert got["intent_bacc/vehicle"].item() == pytest.approx(0.5)
+    assert got["intent_acc/pedestrian"].item() == pytest.approx(0.5)
+    assert got["intent_bacc/pedestrian"].item() == pytest.approx(0.5)
+
+
+# ---------------------------------------------------- miss rate, Brier-minFDE, KDE NLL (beyond the paper)
+def sample_quality(traj: torch.Tensor, batch: SceneBatch, prob: torch.Tensor | None = None) -> dict[str, float]:
+    metric = SampleQuality()
+    metric.update(traj, batch, prob)
+    return {k: v.item() for k, v in metric.compute().items()}
+
+
+GROUP_AGENTS = {"pedestrian": [0], "vehicle": [1, 2], "turn": [1], "lane_change": [2], "all": [0, 1, 2]}
+
+
+def test_miss_rate_and_brier_min_fde_by_hand_per_category() -> None:
+    batch, traj = hand_batch()
+    # per-agent min FDE (scored agents 0, 1, 2): 1 (sample 1), 1 (sample 1), 4 (sample 0); only agent 2 misses
+    got = sample_quality(traj, batch)
+    for group, miss in {"pedestrian": 0.0, "vehicle": 0.5, "turn": 0.0, "lane_change": 1.0, "all": 1 / 3}.items():
+        assert got[f"miss_rate/{group}"] == pytest.approx(miss), group
+    # no sample probabilities: p = 1/2, so (1 - p)² = 0.25 on top of every min FDE
+    for group, brier in {"pedestrian": 1.25, "vehicle": 2.75, "turn": 1.25, "lane_change": 4.25, "all": 2.25}.items():
+        assert got[f"brier_minFDE/{group}"] == pytest.approx(brier), group
+    # chosen samples' probabilities 0.8, 0.1, 0.7 -> penalties 0.04, 0.81, 0.09
+    prob = torch.tensor([[0.2, 0.9, 0.7, 0.5, 0.5], [0.8, 0.1, 0.3, 0.5, 0.5]])
+    got = sample_quality(traj, batch, prob)
+    for group, brier in {"pedestrian": 1.04, "vehicle": 2.95, "turn": 1.81, "lane_change": 4.09,
+                         "all": 6.94 / 3}.items():
+        assert got[f"brier_minFDE/{group}"] == pytest.approx(brier), group
+
+
+def test_single_sample_has_miss_rate_and_brier_but_no_kde() -> None:
+    batch, traj = hand_batch()
+    got = sample_quality(traj[:1], batch)  # FDE 2 (not a miss: > 2 m only), 1.2, 4; p = 1
+    assert got["miss_rate/all"] == pytest.approx(1 / 3) and got["miss_rate/pedestrian"] == 0.0
+    assert got["brier_minFDE/all"] == pytest.approx((2 + 1.2 + 4) / 3)
+    assert all(math.isnan(got[f"kde_nll/{g}"]) for g in GROUP_AGENTS)
+
+
+def test_kde_log_density_of_two_samples_by_hand() -> None:
+    # samples (±1, 0), ground truth at the origin: covariance diag(2, 0), Scott 2^(-1/3), floor 0.1 m
+    # -> kernel variances hx = 2^(2/3) + 0.01, hy = 0.01; both kernels give the same density
+    traj = torch.tensor([[[[1.0, 0.0]]], [[[-1.0, 0.0]]]])  # [K=2, A=1, T=1, 2]
+    hx, hy = 2 ** (2 / 3) + 0.01, 0.01
+    expected = -0.5 / hx - math.log(2 * math.pi) - 0.5 * math.log(hx * hy)  # = -0.0825
+    got = kde_log_density(traj, torch.zeros(1, 1, 2), floor=0.1)
+    assert got.item() == pytest.approx(expected, rel=1e-9)
+    assert got.item() == pytest.approx(-0.0825, abs=1e-4)
+    # correlated samples (1, 1) and (-1, -1), ground truth (1, -1), floor 0.5 m: H = s [[1, 1], [1, 1]] + f² I
+    # with s = 2 * 2^(-1/3), whose eigenvalues are 2s + f² along (1, 1) and f² along (1, -1)
+    traj = torch.tensor([[[[1.0, 1.0]]], [[[-1.0, -1.0]]]])
+    s, f2 = 2 * 2 ** (-1 / 3), 0.25
+
+    def log_kernel(dx: float, dy: float) -> float:  # ground truth minus kernel centre, in the eigenbasis
+        maha = (dx + dy) ** 2 / 2 / (2 * s + f2) + (dx - dy) ** 2 / 2 / f2
+        return -0.5 * maha - math.log(2 * math.pi) - 0.5 * math.log((2 * s + f2) * f2)
+
+    expected = math.log((math.exp(log_kernel(0.0, -2.0)) + math.exp(log_kernel(2.0, 0.0))) / 2)
+    got = kde_log_density(traj, torch.tensor([[[1.0, -1.0]]]), floor=0.5)
+    assert got.item() == pytest.approx(expected, rel=1e-9)
+
+
+def on_axis_kde_nll(s: list[float], floor: float = KDE_BANDWIDTH_FLOOR) -> float:
+    """NLL of the origin under the KDE of samples on the x axis at ``s`` (a 1-D closed form)."""
+    k = len(s)
+    mean = sum(s) / k
+    hx = sum((v - mean) ** 2 for v in s) / (k - 1) * k ** (-1 / 3) + floor**2
+    density = sum(math.exp(-0.5 * v * v / hx) for v in s) / k / (2 * math.pi * math.sqrt(hx * floor**2))
+    return -max(math.log(density), KDE_LOG_PDF_LOWER_BOUND)
+
+
+def test_kde_nll_per_category_by_hand_and_the_trajectron_clamp() -> None:
+    batch, traj = hand_batch()
+    got = sample_quality(traj, batch)
+    per_agent = [  # mean over each agent's two steps of the samples' x positions (ground truth at 0)
+        (on_axis_kde_nll([0, 2]) + on_axis_kde_nll([2, 1])) / 2,
+        on_axis_kde_nll([1.2, 1.0]),
+        (on_axis_kde_nll([4, 2]) + on_axis_kde_nll([4, 8])) / 2,
+    ]
+    for group, agents in GROUP_AGENTS.items():
+        expected = sum(per_agent[a] for a in agents) / len(agents)
+        assert got[f"kde_nll/{group}"] == pytest.approx(expected, rel=1e-6), group  # float32 inputs
+    # identical samples (a deterministic model): the kernel is the 0.1 m floor alone. A sample on the
+    # ground truth gives NLL log(2π 0.01) = -2.77; one 1.2 m or more off, log-density < -20: clamped to 20
+    same = sample_quality(traj[:1].expand(3, -1, -1, -1), batch)
+    on_target = math.log(2 * math.pi * 0.01)
+    assert same["kde_nll/pedestrian"] == pytest.approx((on_target + 20.0) / 2)  # steps 0 m and 2 m off
+    assert same["kde_nll/vehicle"] == pytest.approx(20.0)
+    assert same["kde_nll/all"] == pytest.approx(((on_target + 20.0) / 2 + 40.0) / 3)
+
+
+def test_new_metric_keys_exist_at_every_n_for_every_model() -> None:
+    batch, traj = hand_batch()
+    keys = {}
+    for n in (1, 2):
+        metrics = ForecastMetrics(num_samples=n, horizon=2, protocol="per_agent")
+        metrics.update(Forecast(traj=traj[:n]), batch)
+        keys[n] = metrics.results()
+        for group in GROUP_AGENTS:
+            assert {f"miss_rate/{group}", f"brier_minFDE/{group}", f"kde_nll/{group}"} <= set(keys[n])
+        for agent_type in ("vehicle", "pedestrian"):
+            assert math.isnan(keys[n][f"intent_bacc/{agent_type}"].item())
+    assert math.isnan(keys[1]["kde_nll/all"].item()) and math.isfinite(keys[2]["kde_nll/all"].item())

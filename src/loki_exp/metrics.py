@@ -15,16 +15,38 @@ are available (``reference/baselines.md`` §2); they differ a lot, so every tabl
 * ``endpoint`` (PECNet): per agent the sample whose final point is closest to the ground truth;
   ADE is that sample's ADE (not the min ADE), FDE its endpoint error.
 
-Intentions: frame-wise accuracy, confusion matrix and accuracy per future step, per agent type, on
-the scored agents' frames whose ground-truth class is one the paper scores (no ``None``, no
-``Cut in``, no ignore label). The predicted class is the argmax over the agent type's whole
-vocabulary. For K > 1 the intentions of the sample the trajectory protocol selected for that agent
-(for ``per_agent`` and ``joint``: the minADE sample) are scored, which is how the paper's N = 20
-intention figures read (the goal sample that best explains the future).
+Intentions: frame-wise accuracy, balanced accuracy (mean per-class recall), confusion matrix and
+accuracy per future step, per agent type, on the scored agents' frames whose ground-truth class is
+one the paper scores (no ``None``, no ``Cut in``, no ignore label). The predicted class is the argmax
+over those scored classes only: ``None`` and ``Cut in`` are never trained (weight 0 in the loss), so
+their logits are arbitrary and would otherwise steal frames. Which sample's intentions are scored:
+
+* N = 1: the model's one forecast, for the LOKI model its **most likely sample (z = 0)**;
+* N > 1: the **sample selected by the ground truth**, i.e. the sample the trajectory protocol chose
+  for that agent (``per_agent`` and ``joint``: the minADE sample; ``endpoint``: the min-FDE one),
+  which is how the paper's N = 20 intention figures read (the goal sample that best explains the
+  future). It uses the future, so it is an oracle-selected score, not a deployable one.
+
+Beyond the paper (issue 12), per category like the others, from the K samples (:class:`SampleQuality`):
+
+* ``miss_rate``: fraction of scored agents whose best-of-K FDE (per-agent min over the samples,
+  whatever the primary protocol) exceeds :data:`MISS_THRESHOLD` = 2 m (Argoverse);
+* ``brier_minFDE``: that min FDE + (1 - p)², p the probability of the min-FDE sample
+  (``Forecast.sample_prob``; a model that gives none is taken as uniform, p = 1/K) (Argoverse 2);
+* ``kde_nll``: Trajectron++'s KDE negative log-likelihood: per future step a Gaussian kernel density
+  over the K sampled positions, bandwidth by Scott's rule (the samples' covariance times
+  K^(-1/3), as ``scipy.stats.gaussian_kde``) plus a floor of :data:`KDE_BANDWIDTH_FLOOR` m in
+  quadrature (K identical samples, e.g. a deterministic model, would otherwise give a singular
+  kernel, where Trajectron++ returns NaN); the log-density of the ground truth is clamped below at
+  :data:`KDE_LOG_PDF_LOWER_BOUND` = -20 as Trajectron++ does; averaged over the agent's valid
+  steps, then over agents. NaN for N = 1 (no density from one sample).
+
+Miss rate and Brier-minFDE are defined at N = 1 too (the single forecast's FDE; p = 1).
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Sequence
 
@@ -33,11 +55,18 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from loki_exp.data import schema
-from loki_exp.data.batch import SceneBatch
+from loki_exp.data.batch import Forecast, SceneBatch
 
 PROTOCOLS: tuple[str, ...] = ("per_agent", "joint", "endpoint")
 #: Category names of the trajectory metrics: the paper's four plus every scored agent.
 GROUPS: tuple[str, ...] = schema.CATEGORIES + ("all",)
+#: Final-displacement error (m) above which a best-of-K forecast is a miss (Argoverse).
+MISS_THRESHOLD: float = 2.0
+#: Lower bound on a KDE log-density (Trajectron++'s): one far-off ground truth cannot dominate the mean.
+KDE_LOG_PDF_LOWER_BOUND: float = -20.0
+#: Standard deviation (m) added in quadrature to the Scott's-rule KDE bandwidth, so that identical
+#: samples still give a proper density (about the position noise of the annotations).
+KDE_BANDWIDTH_FLOOR: float = 0.1
 
 
 def scored_agents(batch: SceneBatch) -> Tensor:
@@ -131,11 +160,14 @@ class TrajectoryErrors(Metric):
 
 
 class IntentionAccuracy(Metric):
-    """Frame-wise intention accuracy, accuracy per future step and confusion matrix of one agent type.
+    """Frame-wise intention accuracy, balanced accuracy, accuracy per step and confusion matrix of one type.
 
     Rows of the confusion matrix are ground truth, columns predictions, over the type's whole
     vocabulary (:data:`schema.VEHICLE_INTENTS` or :data:`schema.PEDESTRIAN_INTENTS`); only frames with
-    a scored ground-truth class are counted, so the None and Cut-in rows stay 0.
+    a scored ground-truth class are counted and only scored classes are predicted, so the None and
+    Cut-in rows and columns stay 0. Balanced accuracy is the mean recall over the scored classes
+    present in the ground truth (a majority-class predictor scores 1 / #classes, not the class
+    prior), computed from the summed confusion matrix, so it reduces exactly across processes.
     """
 
     full_state_update = False
@@ -165,7 +197,7 @@ class IntentionAccuracy(Metric):
         if c != self.num_classes:
             raise ValueError(f"{self.agent_type} intention logits have {c} classes, expected {self.num_classes}")
         chosen = logits.gather(0, sample_index[None, :, None, None].expand(1, a, t, c)).squeeze(0)
-        pred = chosen.argmax(-1)  # [A, T]
+        pred = chosen.masked_fill(~self.scored_class, float("-inf")).argmax(-1)  # [A, T], a scored class
         gt = batch.fut_intent
         gt_known = (gt >= 0) & (gt < c)
         gt_scored = gt_known & self.scored_class[gt.clamp(0, c - 1)]
@@ -186,11 +218,93 @@ class IntentionAccuracy(Metric):
         step_acc = torch.where(self.step_count > 0, self.step_correct / self.step_count.clamp(min=1), nan)
         out: dict[str, Tensor] = {
             f"intent_acc/{self.agent_type}": acc,
+            f"intent_bacc/{self.agent_type}": self.balanced_accuracy(),
             f"intent_count/{self.agent_type}": total,
             f"intent_confusion/{self.agent_type}": self.confusion.clone(),
         }
         for step in range(step_acc.shape[0]):
             out[f"intent_acc_step/{self.agent_type}/{step + 1:02d}"] = step_acc[step]
+        return out
+
+    def balanced_accuracy(self) -> Tensor:
+        """Mean recall over the scored classes with ground-truth frames; NaN when there are none."""
+        support = self.confusion.sum(1)
+        present = self.scored_class & (support > 0)
+        if not present.any():
+            return torch.tensor(float("nan"), dtype=torch.float64, device=support.device)
+        return (self.confusion.diagonal()[present] / support[present]).mean()
+
+
+def kde_log_density(traj: Tensor, fut_pos: Tensor, floor: float = KDE_BANDWIDTH_FLOOR) -> Tensor:
+    """[A, T] log-density of the ground truth under a per-step Gaussian KDE of the K samples (K ≥ 2).
+
+    Kernel covariance: the samples' unbiased covariance times Scott's factor squared, K^(-2/(d+4))
+    = K^(-1/3) for d = 2, plus ``floor``² I. Not clamped (see :class:`SampleQuality`). float64.
+    """
+    k = traj.shape[0]
+    if k < 2:
+        raise ValueError(f"a kernel density needs at least 2 samples, got {k}")
+    samples = traj.to(torch.float64)
+    centred = samples - samples.mean(0, keepdim=True)
+    cov = torch.einsum("katd,kate->atde", centred, centred) / (k - 1)  # [A, T, 2, 2]
+    eye = torch.eye(2, dtype=torch.float64, device=traj.device)
+    bandwidth = cov * k ** (-1.0 / 3.0) + floor**2 * eye
+    kernels = torch.distributions.MultivariateNormal(
+        samples, covariance_matrix=bandwidth.expand(k, -1, -1, -1, -1), validate_args=False)
+    log_kernel = kernels.log_prob(fut_pos.to(torch.float64)[None])  # [K, A, T]
+    return torch.logsumexp(log_kernel, 0) - math.log(k)
+
+
+class SampleQuality(Metric):
+    """Miss rate, Brier-minFDE and KDE NLL per category (metrics beyond the paper; module docstring).
+
+    Independent of the best-of-N protocol: the chosen sample is each agent's min-FDE one.
+    ``compute`` returns ``{"miss_rate/<group>", "brier_minFDE/<group>", "kde_nll/<group>"}``, NaN for
+    an empty group and ``kde_nll`` NaN when every update had a single sample.
+    """
+
+    full_state_update = False
+    higher_is_better = False
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        groups = len(GROUPS)
+        for name in ("miss_sum", "brier_sum", "count", "nll_sum", "nll_count"):
+            self.add_state(name, torch.zeros(groups, dtype=torch.float64), dist_reduce_fx="sum")
+
+    def update(self, traj: Tensor, batch: SceneBatch, sample_prob: Tensor | None = None) -> None:
+        """``traj`` [K, A, T, 2]; ``sample_prob`` [K, A] (sums to 1 over K) or None for uniform."""
+        k = traj.shape[0]
+        masks = category_masks(batch, scored_agents(batch)).to(torch.float64)
+        _, fde = sample_errors(traj, batch.fut_pos, batch.fut_valid)
+        min_fde, chosen = fde.to(torch.float64).min(0)
+        if sample_prob is None:
+            prob = torch.full_like(min_fde, 1.0 / k)
+        else:
+            if tuple(sample_prob.shape) != tuple(fde.shape):
+                raise ValueError(f"sample_prob has shape {tuple(sample_prob.shape)}, expected {tuple(fde.shape)}")
+            prob = sample_prob.to(torch.float64).gather(0, chosen[None]).squeeze(0)
+        self.miss_sum += masks @ (min_fde > MISS_THRESHOLD).to(torch.float64)
+        self.brier_sum += masks @ (min_fde + (1.0 - prob) ** 2)
+        self.count += masks.sum(1)
+        if k < 2:
+            return
+        log_density = kde_log_density(traj, batch.fut_pos).clamp(min=KDE_LOG_PDF_LOWER_BOUND)
+        valid = batch.fut_valid.to(torch.float64)
+        nll = -(log_density * valid).sum(1) / valid.sum(1).clamp(min=1.0)  # [A] mean over valid steps
+        has_future = masks * batch.fut_valid.any(1).to(torch.float64)[None]
+        self.nll_sum += has_future @ nll
+        self.nll_count += has_future.sum(1)
+
+    def compute(self) -> dict[str, Tensor]:
+        nan = torch.full_like(self.count, float("nan"))
+        count = torch.where(self.count > 0, self.count, nan)
+        nll_count = torch.where(self.nll_count > 0, self.nll_count, nan)
+        out: dict[str, Tensor] = {}
+        for g, name in enumerate(GROUPS):
+            out[f"miss_rate/{name}"] = self.miss_sum[g] / count[g]
+            out[f"brier_minFDE/{name}"] = self.brier_sum[g] / count[g]
+            out[f"kde_nll/{name}"] = self.nll_sum[g] / nll_count[g]
         return out
 
 
@@ -204,10 +318,13 @@ class ForecastMetrics(torch.nn.Module):
 
     ``results()`` gives flat keys relative to ``<stage>/N<k>/``: ``minADE/vehicle`` for the primary
     protocol and, for K > 1, ``minADE_<protocol>/vehicle`` for the primary and every extra one,
-    ``intent_acc/vehicle``, ``intent_acc_step/vehicle/07``, ``intent_confusion/vehicle`` (a matrix),
-    ``count/all``. Every key is there whatever the model predicts (intention accuracy NaN for a
-    model without intention heads), so every method's metrics.json has the same keys and any
-    table can name a protocol without knowing each run's primary one.
+    ``intent_acc/vehicle``, ``intent_bacc/vehicle``, ``intent_acc_step/vehicle/07``,
+    ``intent_confusion/vehicle`` (a matrix), ``miss_rate/all``, ``brier_minFDE/all``,
+    ``kde_nll/all``, ``count/all``. Every key is there whatever the model predicts (intention
+    metrics NaN for a model without intention heads, ``kde_nll`` NaN for N = 1), so every method's
+    metrics.json has the same keys and any table can name a protocol without knowing each run's
+    primary one. Intentions at N = 1 are the most likely sample's (z = 0 for the LOKI model), at
+    N > 1 those of the sample selected by the ground truth under the primary protocol.
     """
 
     def __init__(self, num_samples: int, horizon: int, protocol: str, extra_protocols: Sequence[str] = ()) -> None:
@@ -217,12 +334,14 @@ class ForecastMetrics(torch.nn.Module):
         protocols = [protocol] + [p for p in extra_protocols if p != protocol] if num_samples > 1 else [protocol]
         self.trajectory = torch.nn.ModuleDict({p: TrajectoryErrors(p) for p in protocols})
         self.intention = torch.nn.ModuleDict({t: IntentionAccuracy(t, horizon) for t in schema.AGENT_TYPES})
+        self.samples = SampleQuality()
 
-    def update(self, forecast, batch: SceneBatch) -> None:
+    def update(self, forecast: Forecast, batch: SceneBatch) -> None:
         if forecast.num_samples != self.num_samples:
             raise ValueError(f"forecast has {forecast.num_samples} samples, metrics expect {self.num_samples}")
         for metric in self.trajectory.values():
             metric.update(forecast.traj, batch)
+        self.samples.update(forecast.traj, batch, forecast.sample_prob)
         heads = {"vehicle": forecast.vehicle_intent_logits, "pedestrian": forecast.pedestrian_intent_logits}
         if all(h is None for h in heads.values()):
             return
@@ -247,6 +366,7 @@ class ForecastMetrics(torch.nn.Module):
                     out[f"{name}/{group}"] = value
                 if self.num_samples > 1:
                     out[f"{name}_{protocol}/{group}"] = value
+        out.update(self.samples.compute())
         for metric in self.intention.values():
             with warnings.catch_warnings():  # never updated for a model without intention heads: NaN, count 0
                 warnings.filterwarnings("ignore", message="The ``compute`` method of metric", category=UserWarning)
@@ -254,5 +374,5 @@ class ForecastMetrics(torch.nn.Module):
         return out
 
     def reset(self) -> None:
-        for metric in list(self.trajectory.values()) + list(self.intention.values()):
+        for metric in list(self.trajectory.values()) + list(self.intention.values()) + [self.samples]:
             metric.reset()

@@ -3,10 +3,11 @@
 The model only knows the :class:`~loki_exp.models.base.ForecastModel` interface (``loss``,
 ``predict``, data statistics, optimiser groups, optional manual step); everything generic lives
 here: optimisers and schedulers from config, logging of every loss term, and, at validation and
-test, ``predict`` with each N of ``num_samples`` feeding :mod:`loki_exp.metrics`. The computed
-results of the last evaluation epoch are kept in :attr:`ForecastSystem.results` (including the
-confusion matrices, which are not scalars) for the callbacks that write ``metrics.json``, tables
-and plots.
+test, ``predict`` with each N of ``num_samples`` feeding :mod:`loki_exp.metrics` (N = 1 is the
+model's most likely forecast, z = 0 for the LOKI model; at N > 1 intentions are scored on the sample
+the ground-truth trajectory selected). The computed results of the last evaluation epoch are kept in
+:attr:`ForecastSystem.results` (including the confusion matrices, which are not scalars) for the
+callbacks that write ``metrics.json``, tables and plots.
 """
 
 from __future__ import annotations
@@ -155,9 +156,20 @@ class ForecastSystem(L.LightningModule):
 
     @staticmethod
     def _check_forecast(forecast: Forecast, batch: SceneBatch, n: int) -> None:
+        """Shapes every metric relies on; sample probabilities must be a distribution over the K samples."""
         expected = (n, batch.num_agents, batch.t_fut, 2)
         if tuple(forecast.traj.shape) != expected:
             raise ValueError(f"predict returned traj of shape {tuple(forecast.traj.shape)}, expected {expected}")
+        prob = forecast.sample_prob
+        if prob is None:
+            return
+        if tuple(prob.shape) != expected[:2]:
+            raise ValueError(f"predict returned sample_prob of shape {tuple(prob.shape)}, expected {expected[:2]}")
+        total = prob.sum(0)
+        if (prob < 0).any() or not torch.allclose(total, torch.ones_like(total), atol=1e-4):
+            raise ValueError(
+                "predict returned sample_prob that is not a distribution over the samples (min "
+                f"{prob.min().item():.4g}, sums in [{total.min().item():.4g}, {total.max().item():.4g}])")
 
     def validation_step(self, batch: SceneBatch, batch_idx: int) -> None:
         self._evaluate("val", batch)
