@@ -7,6 +7,7 @@ defaults:
   - config
   - _self_
   - profile: cpu
+  - override hydra/sweeper: resumable  # resume=true skips finished jobs; failures named at the end
 
 hydra:
   mode: MULTIRUN

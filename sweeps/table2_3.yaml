@@ -1,12 +1,14 @@
 # Paper Tables 2 (N = 1) and 3 (N = 20), and the intention figures (accuracy vs horizon, confusion
-# matrices, read from the ours_ic_sg runs): every method and the LOKI ablations on data=synth.
+# matrices, read from the ours_ic_sg runs): every method and the LOKI ablations on data=synth, plus
+# the constant-velocity / action-persistence reference `cv` (no training), a named row of every table.
 #   python -m loki_exp --config-dir sweeps --config-name table2_3 profile=cpu   # smoke | cpu | paper
 #   python -m loki_exp.results multirun/table2_3 --out results_out
-# Runs: 7 experiments x seeds of the profile (smoke 7, cpu 21, paper 35).
+# Runs: 8 experiments x seeds of the profile (smoke 8, cpu 24, paper 40).
 defaults:
   - config
   - _self_
   - profile: cpu
+  - override hydra/sweeper: resumable  # resume=true skips finished jobs; failures named at the end
 
 hydra:
   mode: MULTIRUN
@@ -14,4 +16,4 @@ hydra:
     dir: multirun/table2_3/${now:%Y-%m-%d_%H-%M-%S_%f}
   sweeper:
     params:
-      +experiment: sgan,stgcnn,evolvegraph,pecnet,ours,ours_ic,ours_ic_sg
+      +experiment: cv,sgan,stgcnn,evolvegraph,pecnet,ours,ours_ic,ours_ic_sg

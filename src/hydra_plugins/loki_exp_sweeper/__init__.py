@@ -1,0 +1,1 @@
+"""Hydra plugin of loki-exp: the resumable sweeper (``hydra/sweeper=resumable``)."""
