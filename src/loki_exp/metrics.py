@@ -250,7 +250,7 @@ def kde_log_density(traj: Tensor, fut_pos: Tensor, floor: float = KDE_BANDWIDTH_
     eye = torch.eye(2, dtype=torch.float64, device=traj.device)
     bandwidth = cov * k ** (-1.0 / 3.0) + floor**2 * eye
     kernels = torch.distributions.MultivariateNormal(
-        samples, covariance_matrix=bandwidth.expand(k, -1, -1, -1, -1), validate_args=False)
+        samples, covariance_matrix=bandwidth, validate_args=False)  # one kernel shape per (agent, step)
     log_kernel = kernels.log_prob(fut_pos.to(torch.float64)[None])  # [K, A, T]
     return torch.logsumexp(log_kernel, 0) - math.log(k)
 
