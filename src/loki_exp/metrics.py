@@ -1,4 +1,4 @@
-"""The paper's metrics as torchmetrics ``Metric`` classes (sum states, so DDP reduces them exactly).
+"""The paper's metrics, and a few beyond it, as torchmetrics ``Metric`` classes (sum states: DDP-exact).
 
 Which agents are scored: ``batch.is_target & batch.has_loss``, i.e. agents with a complete 8 s track
 that are not cut-in samples (supplement §B.1: "we do not compute a loss or predict on trajectories
