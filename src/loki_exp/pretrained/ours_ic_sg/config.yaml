@@ -1,0 +1,73 @@
+name: ours_ic_sg
+seed: 42
+model:
+  _target_: loki_exp.models.loki.LokiModel
+  use_intention: true
+  use_scene_graph: true
+  oracle_intention_hz: null
+  encoder_hidden: 64
+  goal_destination_sizes:
+  - 2
+  - 8
+  - 16
+  - 16
+  goal_latent_sizes:
+  - 80
+  - 8
+  - 50
+  - 32
+  goal_decoder_sizes:
+  - 80
+  - 1024
+  - 512
+  - 1024
+  - 2
+  edge_attr_sizes:
+  - 8
+  - 16
+  - 16
+  vehicle_intention_sizes:
+  - 80
+  - 256
+  - 128
+  - 8
+  pedestrian_intention_sizes:
+  - 80
+  - 256
+  - 128
+  - 5
+  trajectory_sizes:
+  - 93
+  - 80
+  - 40
+  - 2
+  lambda_gpn: 1.0
+  lambda_intent: 100.0
+  lambda_traj: 200.0
+  alpha_kl: 1.0
+  alpha_goal: 1.0
+  sigma_single: 0.0
+  sigma_multi: 1.1
+  position_scale: 1.0
+  agent_frame: true
+  frame_min_speed: 1.0
+  residual_velocity: true
+  goal_relative_to_cv: true
+  cv_k_vehicle: 1
+  cv_k_pedestrian: 5
+  graph_per_step: true
+  goal_in_decoder_input: true
+  intention_in_state: true
+  intent_weight_power: 1.0
+  agent_radius: 20.0
+  road_radius: 35.0
+windows:
+  obs_len: 15
+  pred_len: 25
+  stride: 1
+  intent_horizon: 4
+  val_fraction: 0.1
+  test_fraction: 0.2
+  split_seed: 0
+agent_radius: 20.0
+road_radius: 35.0
