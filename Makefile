@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 
-.PHONY: install test test-full tables train smoke bench clean
+.PHONY: install test test-full tables results-runs train smoke bench clean
 
 install:  ## virtual environment with everything (CPU torch first, so no CUDA build is pulled)
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,17 @@ train:  ## the main job
 smoke:  ## the whole path on tiny data in under a minute
 	$(PY) -m loki_exp +experiment=ours_ic_sg debug=smoke
 
-tables:  ## paper tables and figures from the runs under RUNS (default: multirun/ and outputs/)
-	$(PY) -m loki_exp.results $(or $(RUNS),multirun outputs) --out results_out
+# `make tables` re-tabulates the committed runs: results/runs -> results/{tables,figures,runs.csv}
+# (byte-identical tables, tested). `make tables RUNS="multirun/table2_3/DIR ..."` tabulates live
+# sweeps into results_out/ instead (OUT= to choose).
+tables:  ## paper tables and figures from RUNS (default results/runs, into results/)
+	$(PY) -m loki_exp.results $(or $(RUNS),results/runs) --out $(or $(OUT),$(if $(RUNS),results_out,results))
+
+# `make results-runs SWEEPS="multirun/table2_3/DIR multirun/annotation_frequency/DIR"` copies each
+# sweep's runs (metrics.json, .hydra/overrides.yaml, sweep.json; no checkpoints) into
+# results/runs/<sweep name>/, replacing what was there for that sweep.
+results-runs:  ## copy finished sweeps' runs into results/runs (SWEEPS=...)
+	$(PY) -m loki_exp.results.export $(SWEEPS) --dest $(or $(DEST),results/runs)
 
 bench:  ## speed benchmarks that print their figures
 	$(PY) benchmarks/throughput.py

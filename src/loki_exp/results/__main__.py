@@ -1,9 +1,16 @@
 """``python -m loki_exp.results RUNS... --out DIR``: the paper's tables and figures from run folders.
 
-RUNS are run folders, sweep folders (searched recursively for metrics.json) or metrics.json files.
-Writes into DIR: ``table2_n1`` and ``table3_n20`` (per category and method), ``annotation_frequency``,
-``ethucy``, each as .md/.tex/.csv; ``runs.csv`` (every run, every scalar metric); and the PNG figures
-``annotation_frequency.png``, ``intention_horizon.png``, ``confusion_<experiment>.png``.
+RUNS are run folders, sweep folders (searched recursively for metrics.json and sweep.json) or
+metrics.json files. Writes into DIR:
+
+* ``tables/``: ``table2_n1`` and ``table3_n20`` (per category and method), ``intention`` (accuracy and
+  balanced accuracy), ``extra_metrics`` (miss rate, Brier-minFDE, KDE NLL), ``annotation_frequency``,
+  ``ethucy``, each as .md/.tex/.csv (a table the runs do not allow is not written);
+* ``figures/``: ``annotation_frequency.png``, ``intention_horizon.png``, ``confusion_<experiment>.png``;
+* ``runs.csv``: every run found (finished or not, with its status), every scalar metric.
+
+The output depends only on the runs' files (names relative to RUNS, sorted), so the committed
+``results/`` is reproduced byte for byte by ``make tables`` from ``results/runs``.
 """
 
 from __future__ import annotations
@@ -14,44 +21,80 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+import pandas as pd
+
 from loki_exp.metrics import PROTOCOLS
 from loki_exp.results import figures, tables
 from loki_exp.results.collect import RunFileError, load_runs
 
+#: runs.csv leaves out the absolute folder (it changes with the checkout) and matrix-valued keys.
+RUNS_CSV_DROP = ("run_dir",)
+
+
+def write_runs_csv(runs: pd.DataFrame, path: Path) -> Path:
+    scalar = [c for c in runs.columns if c not in RUNS_CSV_DROP
+              and not runs[c].map(lambda v: isinstance(v, (list, dict))).any()]
+    first = [c for c in ("run", "status", "experiment", "seed") if c in scalar]
+    runs[first + sorted(c for c in scalar if c not in first)].to_csv(path, index=False)
+    return path
+
+
+def trajectory_tables(runs: pd.DataFrame, out: Path, stage: str, protocol: str | None) -> list[Path]:
+    """Tables 2 and 3, the intention table and the extra-metrics table (LOKI-format runs)."""
+    table_runs = tables.table_runs(runs)
+    if tables.complete(table_runs).empty:
+        return []
+    notes = tables.missing_notes(table_runs)
+    n_multi = tables.max_samples(tables.complete(table_runs), stage)
+    named = f"; best of N under the {protocol} protocol" if protocol else "; protocol per method as named"
+    written: list[Path] = []
+    for n, name, title in ((1, "table2_n1", "Table 2: ADE/FDE (m), N = 1"),
+                           (n_multi, "table3_n20", f"Table 3: minADE/minFDE (m), N = {n_multi}")):
+        long = tables.trajectory_table(runs, n, stage, protocol)
+        caption = f"{title}, {stage} split, mean ± std over seeds{named if n > 1 else ''}"
+        written += tables.write_table(name, out, long, lambda pm, long=long: tables.trajectory_wide(long, pm),
+                                      caption, notes)
+    intention = tables.intention_table(runs, stage)
+    if not intention.empty:
+        caption = (f"Intention prediction (%), {stage} split, frame-wise accuracy and balanced accuracy "
+                   "(mean of the per-class recalls) over the scored classes, mean ± std over seeds")
+        written += tables.write_table("intention", out, intention, lambda pm: tables.intention_wide(intention, pm),
+                                      caption, tables.missing_notes(tables.intention_runs(runs, stage)))
+    extra = tables.extra_metrics_table(runs, stage)
+    if not extra.empty:
+        caption = (f"Extra metrics, N = {int(extra['N'].iloc[0])}, {stage} split: miss rate (minFDE > 2 m), "
+                   "Brier-minFDE (minFDE + (1 - p)^2 of the selected sample), KDE NLL of the ground truth "
+                   "under the samples; mean ± std over seeds")
+        keys = [tables.metric_key(stage, int(extra["N"].iloc[0]), m, "all") for m in tables.EXTRA_METRICS]
+        written += tables.write_table("extra_metrics", out, extra, lambda pm: tables.extra_wide(extra, pm), caption,
+                                      notes + tables.absent_key_notes(table_runs, keys, "extra metrics"))
+    return written
 
 
 def make_all(run_paths: Sequence[Path], out: Path, protocol: str | None = None, stage: str = "test") -> list[Path]:
     """Every table and figure the runs allow; returns the files written."""
     runs = load_runs(run_paths)
     out.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    scalar = [c for c in runs.columns if not runs[c].map(lambda v: isinstance(v, list)).any()]
-    runs[scalar].to_csv(out / "runs.csv", index=False)
-    written.append(out / "runs.csv")
-    named = f"; best of N under the {protocol} protocol" if protocol else "; protocol per method as named"
-    if not tables.table_runs(runs).empty:
-        for n, name, title in ((1, "table2_n1", "Table 2: ADE/FDE (m), N = 1"),
-                               (tables.max_samples(tables.table_runs(runs), stage), "table3_n20",
-                                "Table 3: minADE/minFDE (m), N = {n}")):
-            long = tables.trajectory_table(runs, n, stage, protocol)
-            caption = title.format(n=n) + f", {stage} split, mean ± std over seeds{named if n > 1 else ''}"
-            written += tables.write_table(name, out, long, lambda pm, long=long: tables.trajectory_wide(long, pm), caption)
+    table_dir, figure_dir = out / "tables", out / "figures"
+    written = [write_runs_csv(runs, out / "runs.csv")]
+    written += trajectory_tables(runs, table_dir, stage, protocol)
     freq = tables.annotation_frequency_table(runs, stage)
     if not freq.empty:
-        formatted = lambda pm: freq.assign(value=[tables.format_cell(m, s, pm) for m, s in zip(freq["mean"], freq["std"])]) \
-            .pivot_table(index=["N", "category"], columns="hz", values="value", aggfunc="first") \
-            .sort_index(axis=1, ascending=False)
-        written += tables.write_table("annotation_frequency", out, freq, formatted,
-                                      "Oracle intentions at reduced annotation frequency: (min)ADE (m)")
-        written.append(figures.annotation_frequency_figure(freq, out / "annotation_frequency.png"))
+        oracle = runs[runs["oracle_intention_hz"].notna()]
+        notes = tables.missing_notes(oracle, lambda hz: f"oracle intentions at {hz} Hz", by="oracle_intention_hz")
+        written += tables.write_table("annotation_frequency", table_dir, freq,
+                                      lambda pm: tables.annotation_frequency_wide(freq, pm),
+                                      "Oracle intentions at reduced annotation frequency: (min)ADE (m)", notes)
+        written.append(figures.annotation_frequency_figure(freq, figure_dir / "annotation_frequency.png"))
     eth = tables.ethucy_table(runs, stage)
-    written += tables.write_table("ethucy", out, eth, lambda pm: eth,
-                                  "ETH/UCY minADE20/minFDE20 (m): our reruns and published numbers, protocol named")
-    horizon = figures.horizon_figure(runs, out / "intention_horizon.png", stage)
+    written += tables.write_table("ethucy", table_dir, eth, lambda pm: eth,
+                                  "ETH/UCY minADE20/minFDE20 (m): our reruns and published numbers, protocol named",
+                                  tables.missing_notes(runs[runs["data"] == "ethucy"]))
+    horizon = figures.horizon_figure(runs, figure_dir / "intention_horizon.png", stage)
     if horizon is not None:
         written.append(horizon)
-        for experiment in tables.ordered_methods(figures.intention_runs(runs, stage)["experiment"]):
-            written.append(figures.confusion_figure(runs, experiment, out / f"confusion_{experiment}.png", stage))
+        for experiment in tables.ordered_methods(tables.complete(tables.intention_runs(runs, stage))["experiment"]):
+            written.append(figures.confusion_figure(runs, experiment, figure_dir / f"confusion_{experiment}.png", stage))
     return written
 
 

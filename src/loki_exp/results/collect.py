@@ -1,4 +1,10 @@
-"""Reading runs: one row per run folder (identity, resolved settings, every metric key)."""
+"""Reading runs: one row per run folder (identity, resolved settings, every metric key, status).
+
+Besides the finished runs, the rows include the runs a table expected but cannot use, so that
+tables mark them instead of silently averaging fewer seeds: a metrics.json without test results
+(``status`` ``incomplete``), and every job a sweep's ``sweep.json`` lists that left no metrics.json
+(``failed``, or ``pending`` when it never ran or was killed in flight).
+"""
 
 from __future__ import annotations
 
@@ -10,14 +16,17 @@ from typing import Any, Iterable
 import pandas as pd
 import yaml
 
+from loki_exp.sweep import FAILED, IDENTITY, STATUS_FILE, incomplete_reason, read_status
+
 log = logging.getLogger(__name__)
 
-#: Identity columns every metrics.json carries (written by loki_exp.callbacks.MetricsJsonWriter).
-IDENTITY = ("experiment", "model", "data", "seed", "protocol")
+COMPLETE, INCOMPLETE = "complete", "incomplete"
 #: Overrides that are columns of the tables (or the seeds averaged over), not settings of a method.
 TABLE_KEYS = ("seed", "+experiment", "experiment", "data.split", "model.oracle_intention_hz")
 #: Overrides that change what a run logs or shows, not what it trains or measures.
 PRESENTATION_KEYS = ("logger", "callbacks.progress_bar", "callbacks.bev_plots", "callbacks.summary_table")
+#: Row columns that are not metrics (the rest of a row is metric keys).
+ROW_KEYS = ("run", "run_dir", "status", "error", "overrides", "settings", "split", "oracle_intention_hz")
 _NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS)
 
 
@@ -25,18 +34,31 @@ class RunFileError(ValueError):
     """A metrics.json that cannot be used; the message names the file and what was expected."""
 
 
-def find_metrics_files(paths: Iterable[Path]) -> list[Path]:
-    """Every metrics.json under the given run or sweep folders (or the files themselves), sorted."""
-    found: list[Path] = []
+def find_files(paths: Iterable[Path], name: str) -> list[tuple[Path, Path]]:
+    """(file, root) for every ``name`` under the given folders (or the files themselves), sorted."""
+    found: dict[Path, Path] = {}
     for path in paths:
         path = Path(path)
-        if path.is_file():
-            found.append(path)
+        if path.is_file():  # a file named on the command line is taken as it is
+            if (path.name == STATUS_FILE) == (name == STATUS_FILE):
+                found.setdefault(path, path.parent)
         elif path.is_dir():
-            found.extend(sorted(path.rglob("metrics.json")))
+            for file in sorted(path.rglob(name)):
+                found.setdefault(file, path)
         else:
             log.warning("%s does not exist; skipped", path)
-    return sorted(set(found))
+    return sorted(found.items())
+
+
+def find_metrics_files(paths: Iterable[Path]) -> list[Path]:
+    """Every metrics.json under the given run or sweep folders (or the files themselves), sorted."""
+    return [file for file, _ in find_files(paths, "metrics.json")]
+
+
+def run_name(folder: Path, root: Path) -> str:
+    """A run's name relative to the folder it was found under: stable wherever the tree is copied."""
+    relative = folder.resolve().relative_to(root.resolve()) if folder.resolve().is_relative_to(root.resolve()) else None
+    return folder.name if relative is None or str(relative) == "." else relative.as_posix()
 
 
 def _select(config: dict[str, Any], dotted: str) -> Any:
@@ -48,8 +70,9 @@ def _select(config: dict[str, Any], dotted: str) -> Any:
     return node
 
 
-def read_run(path: Path) -> dict[str, Any]:
-    """One run's row: identity, ``split`` and ``oracle_intention_hz`` from its config, every metric."""
+def read_run(path: Path, root: Path | None = None) -> dict[str, Any]:
+    """One run's row: identity, ``split`` and ``oracle_intention_hz`` from its config, every metric,
+    ``status`` (complete, or incomplete: no test results yet) and ``run`` (relative to ``root``)."""
     try:
         payload = json.loads(path.read_text())
     except json.JSONDecodeError as err:
@@ -59,6 +82,7 @@ def read_run(path: Path) -> dict[str, Any]:
     missing = [key for key in IDENTITY if key not in payload]
     if missing:
         raise RunFileError(f"{path}: missing run identity keys {missing}; expected a loki_exp metrics.json")
+    reason = incomplete_reason(payload)
     config = payload.pop("config", {}) or {}
     overrides_file = path.parent / ".hydra" / "overrides.yaml"
     if overrides_file.is_file():
@@ -67,6 +91,9 @@ def read_run(path: Path) -> dict[str, Any]:
     row["overrides"] = " ".join(payload.get("overrides", []))
     row["settings"] = run_settings(payload.get("overrides", []))
     row["run_dir"] = str(path.parent)
+    row["run"] = run_name(path.parent, root if root is not None else path.parent)
+    row["status"] = COMPLETE if reason is None else INCOMPLETE
+    row["error"] = reason
     row["split"] = _select(config, "data.split")
     row["oracle_intention_hz"] = _select(config, "model.oracle_intention_hz")
     return row
@@ -95,11 +122,65 @@ def separate_settings(frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
+def unfinished_jobs(paths: Iterable[Path], have: set[Path]) -> tuple[list[dict[str, Any]], dict[Path, str]]:
+    """Rows for the jobs of every sweep.json under ``paths`` that left no metrics.json (outside
+    ``have``), and the last error of the failed jobs that did leave one (by run folder)."""
+    rows, errors = [], {}
+    for status_file, root in find_files(paths, STATUS_FILE):
+        try:
+            records = read_status(status_file)
+        except ValueError as err:
+            raise RunFileError(str(err)) from err
+        for record in records:
+            folder = (status_file.parent / record.dir).resolve()
+            if folder in have:
+                if record.status == FAILED:
+                    errors[folder] = record.error
+                continue
+            identity = {key: record.identity.get(key) for key in IDENTITY}
+            rows.append({**identity, "overrides": " ".join(record.overrides), "settings": run_settings(record.overrides),
+                         "run_dir": str(folder), "run": run_name(status_file.parent / record.dir, root),
+                         "status": record.status if record.status == FAILED else "pending", "error": record.error,
+                         "split": record.identity.get("split"),
+                         "oracle_intention_hz": record.identity.get("oracle_intention_hz")})
+    return rows, errors
+
+
 def load_runs(paths: Iterable[Path]) -> pd.DataFrame:
-    """A DataFrame with one row per run found under ``paths``; raises when there is none."""
-    files = find_metrics_files(paths)
-    if not files:
+    """A DataFrame with one row per run found under ``paths`` (finished or not, see the module
+    docstring), sorted by ``run``; raises when there is none."""
+    paths = [Path(p) for p in paths]
+    files = find_files(paths, "metrics.json")
+    rows = [read_run(file, root) for file, root in files]
+    missing, errors = unfinished_jobs(paths, {file.parent.resolve() for file, _ in files})
+    for row in rows:
+        row["error"] = errors.get(Path(row["run_dir"]).resolve(), row["error"])
+    if not rows and not missing:
         raise RunFileError(f"no metrics.json under {[str(p) for p in paths]}")
-    frame = separate_settings(pd.DataFrame([read_run(f) for f in files]))
-    log.info("read %d runs: %s", len(frame), frame.groupby("experiment").size().to_dict())
+    frame = pd.DataFrame(rows + missing).sort_values("run", kind="stable").reset_index(drop=True)
+    frame = drop_repeats(separate_settings(frame))
+    log.info("read %d runs (%d complete): %s", len(frame), int((frame["status"] == COMPLETE).sum()),
+             frame.groupby("experiment").size().to_dict())
     return frame
+
+
+#: Columns that make a run the same measurement as another (a seed of a method on a split/frequency).
+SAME_RUN = ("experiment", "data", "split", "oracle_intention_hz", "seed")
+
+
+def drop_repeats(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per measurement: a seed run twice (a job retried in a new sweep folder) keeps its
+    finished run, the last by name among several, and says so; never two values for one seed."""
+    keys = pd.Series(["|".join(map(str, values)) for values in zip(*(frame[c] for c in SAME_RUN))], index=frame.index)
+    rank = (frame["status"] == COMPLETE).astype(int)
+    order = frame.assign(_key=keys, _rank=rank).sort_values(["_key", "_rank", "run"], kind="stable")
+    kept = order.drop_duplicates("_key", keep="last")
+    for _, dropped in order[~order.index.isin(kept.index)].iterrows():
+        log.warning("%s is another run of %s seed %s: ignored, the table uses %s", dropped["run"],
+                    dropped["experiment"], dropped["seed"], kept.loc[kept["_key"] == dropped["_key"], "run"].iloc[0])
+    return frame.loc[sorted(kept.index)].reset_index(drop=True)
+
+
+def complete(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs with results (the others only count as expected seeds)."""
+    return runs[runs["status"] == COMPLETE]
