@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 from pathlib import Path
 
@@ -35,7 +34,7 @@ def test_second_call_is_a_hit(tmp_path: Path) -> None:
     assert cached({"k": 1}, build, tmp_path) == {"a": [1, 2, 3]}
     assert build.calls == 1
     assert cached({"k": 2}, build, tmp_path) and build.calls == 2  # another key, another entry
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+    assert sorted(p.name for p in tmp_path.glob("*.pkl")) == sorted(
         [cache_path({"k": 1}, tmp_path).name, cache_path({"k": 2}, tmp_path).name])
 
 
@@ -44,7 +43,7 @@ def test_stale_named_entry_is_replaced(tmp_path: Path, caplog: pytest.LogCapture
     with caplog.at_level(logging.WARNING):
         assert cached({"files": 2}, Builder("new"), tmp_path, name="slot") == "new"
     assert "is stale" in caplog.text and "rebuilding" in caplog.text
-    assert [p.name for p in tmp_path.iterdir()] == ["slot.pkl"]
+    assert [p.name for p in tmp_path.glob("*.pkl")] == ["slot.pkl"]
     assert cached({"files": 2}, Builder("unused"), tmp_path, name="slot") == "new"
 
 
@@ -75,7 +74,7 @@ def test_failed_build_writes_nothing(tmp_path: Path) -> None:
 
     with pytest.raises(DataFormatError):
         cached({"k": 1}, fail, tmp_path / "cache")
-    assert not (tmp_path / "cache").exists() or not any((tmp_path / "cache").iterdir())
+    assert not list((tmp_path / "cache").glob("*.pkl"))  # at most the lock file
 
 
 def test_code_version_follows_the_sources(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -105,7 +104,7 @@ def test_loki_source_caches_and_sees_changed_files(tmp_path: Path, caplog: pytes
     first = LokiSource(root, WindowConfig(), cache_dir)
     counts = [len(first.load(s)) for s in ("train", "val", "test")]
     assert sum(counts) == 9  # 3 scenarios x 3 anchors (14, 15, 16)
-    assert len(list(cache_dir.iterdir())) == 1
+    assert len(list(cache_dir.glob("*.pkl"))) == 1
     with caplog.at_level(logging.INFO, logger="loki_exp.data.cache"):
         assert [len(LokiSource(root, WindowConfig(), cache_dir).load(s)) for s in ("train", "val", "test")] == counts
     assert "cache hit" in caplog.text
@@ -116,7 +115,7 @@ def test_loki_source_caches_and_sees_changed_files(tmp_path: Path, caplog: pytes
     with caplog.at_level(logging.WARNING, logger="loki_exp.data.cache"):
         again = LokiSource(root, WindowConfig(), cache_dir)
         assert sum(len(again.load(s)) for s in ("train", "val", "test")) == 8
-    assert "stale" in caplog.text and len(list(cache_dir.iterdir())) == 1
+    assert "stale" in caplog.text and len(list(cache_dir.glob("*.pkl"))) == 1
 
 
 def test_failed_read_leaves_no_cache(tmp_path: Path) -> None:
@@ -125,4 +124,4 @@ def test_failed_read_leaves_no_cache(tmp_path: Path) -> None:
     odom.write_text("1,2,3\n")
     with pytest.raises(DataFormatError, match="odom_0010.txt:1: 3 values"):
         LokiSource(root, WindowConfig(), cache_dir).load("train")
-    assert not cache_dir.exists() or not os.listdir(cache_dir)
+    assert not list(cache_dir.glob("*.pkl"))  # only the lock file, no entry

@@ -7,6 +7,13 @@ on read (stored key and SHA-256 of the payload): a stale or corrupt entry is reb
 warning, never trusted, and nothing is written when the build fails.
 
 File layout: a magic line, one JSON header line ``{"key", "sha256", "size"}``, the pickle payload.
+
+Concurrency: every lookup-and-build of an entry holds an inter-process lock
+(``<cache_dir>/.locks/<entry>.lock``, the ``filelock`` package), so two processes that miss the same entry (a ``launcher=joblib`` sweep
+from an empty cache, a second terminal) build it once: the second waits, then reads the first's
+entry. Safety: the payload is a pickle, so entries are only ever read from the configured cache
+folder (:func:`cache_path` refuses names that leave it, and a symlinked entry is rebuilt, never
+followed).
 """
 
 from __future__ import annotations
@@ -18,8 +25,11 @@ import logging
 import os
 import pickle
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterable, TypeVar
+from typing import Any, Callable, Iterable, Iterator, TypeVar
+
+from filelock import FileLock, Timeout
 
 log = logging.getLogger(__name__)
 
@@ -91,20 +101,67 @@ def _write_entry(path: Path, key: str, value: Any) -> None:
 
 
 def cache_path(key_parts: dict[str, Any], cache_dir: str | Path, name: str | None = None) -> Path:
-    """Where an entry lives: ``<name>.pkl`` (one slot, a stale entry is replaced) or ``<key hash>.pkl``."""
+    """Where an entry lives: ``<name>.pkl`` (one slot, a stale entry is replaced) or ``<key hash>.pkl``.
+
+    ``name`` must be a plain file name: an entry outside ``cache_dir`` would be unpickled from a
+    folder nobody configured.
+    """
+    if name is not None and (not name or name != Path(name).name or name.startswith(".")):
+        raise ValueError(f"cache entry name {name!r}; expected a plain file name inside the cache folder")
     stem = name or hashlib.sha256(cache_key(key_parts).encode()).hexdigest()[:32]
     return Path(cache_dir) / f"{stem}.pkl"
+
+
+LOCK_DIR = ".locks"
+
+
+def lock_path(cache_dir: str | Path, name: str) -> Path:
+    """The lock file of ``name`` (an entry or a generated folder): ``<cache_dir>/.locks/<name>.lock``."""
+    return Path(cache_dir) / LOCK_DIR / f"{name}.lock"
+
+
+@contextmanager
+def interprocess_lock(path: Path, what: str) -> Iterator[None]:
+    """Hold the lock file ``path`` (waiting, with a log line, while another process holds it).
+
+    Where the lock file cannot be created (a read-only cache folder), the work goes on unlocked with
+    a warning: the cache is an optimisation, never a reason to fail.
+    """
+    lock = FileLock(str(path))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            log.info("waiting for another process building %s (lock %s)", what, lock.lock_file)
+            lock.acquire()
+    except OSError as err:
+        log.warning("cannot lock %s (%s); building %s without the inter-process lock", lock.lock_file, err, what)
+        yield
+        return
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 def cached(key_parts: dict[str, Any], build: Callable[[], T], cache_dir: str | Path, name: str | None = None) -> T:
     """The value stored under ``key_parts`` if a valid entry exists, else ``build()`` (then stored).
 
     ``key_parts`` must be JSON-serialisable (``str()`` is applied to anything else). With ``name``,
-    the entry has a fixed file name, so rebuilding for new sources replaces the old entry.
+    the entry has a fixed file name, so rebuilding for new sources replaces the old entry. The
+    lookup and the build hold the entry's inter-process lock (see the module docstring).
     """
     key = cache_key(key_parts)
     path = cache_path(key_parts, cache_dir, name)
-    if path.exists():
+    with interprocess_lock(lock_path(cache_dir, path.name), f"the sample cache {path}"):
+        return _lookup_or_build(path, key, build)
+
+
+def _lookup_or_build(path: Path, key: str, build: Callable[[], T]) -> T:
+    if path.is_symlink():
+        log.warning("cache %s is a symlink; not followed (entries are read from the cache folder only), rebuilding", path)
+    elif path.exists():
         try:
             value = _read_entry(path, key)
             log.info("cache hit: %s", path)

@@ -4,6 +4,11 @@ The preset is generated into ``cache_dir/synth/<preset>-seed<seed>/`` through a 
 that is renamed into place only when complete, so an interrupted run never leaves a folder that
 looks finished. The folder's manifest records a fingerprint of the generator's code and SUMO's
 version; a folder from other code is regenerated, not trusted. Reading is LOKI's own reader.
+
+Concurrency: checking, generating and reading a preset (up to its sample-cache entry) hold one
+inter-process lock per preset folder (``cache_dir/.locks/synth-<preset>-seed<seed>.lock``). A second
+process (a ``launcher=joblib`` sweep from an empty cache, a second terminal) waits, then uses the
+first one's folder; a folder is only replaced (stale generator code) while nobody else reads it.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from loki_exp.data.batch import SceneSample
+from loki_exp.data.cache import interprocess_lock, lock_path
 from loki_exp.data.loki import LokiSource
 from loki_exp.data.sumo.generate import MANIFEST, generate
 from loki_exp.data.sumo.presets import get_preset
@@ -36,11 +42,28 @@ def generator_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
+def preset_folder(preset: str, seed: int, cache_dir: str | Path) -> Path:
+    """``cache_dir/synth/<preset>-seed<seed>``: where a preset is generated."""
+    return Path(cache_dir) / "synth" / f"{preset}-seed{seed}"
+
+
+def preset_lock(preset: str, seed: int, cache_dir: str | Path):
+    """The inter-process lock of one preset folder (held while it is checked, generated or read)."""
+    folder = preset_folder(preset, seed, cache_dir)
+    return interprocess_lock(lock_path(cache_dir, f"synth-{folder.name}"), f"the SUMO preset {folder}")
+
+
 def ensure_generated(preset: str, seed: int, cache_dir: str | Path, jobs: int = 1) -> Path:
-    """The folder of ``preset``/``seed`` under ``cache_dir``, generated first if missing or stale."""
+    """The folder of ``preset``/``seed`` under ``cache_dir``, generated first if missing or stale
+    (under the preset's inter-process lock)."""
     get_preset(preset)  # unknown names fail before any work
-    base = Path(cache_dir) / "synth"
-    final = base / f"{preset}-seed{seed}"
+    with preset_lock(preset, seed, cache_dir):
+        return _ensure_generated_locked(preset, seed, cache_dir, jobs)
+
+
+def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs: int) -> Path:
+    final = preset_folder(preset, seed, cache_dir)
+    base = final.parent
     fingerprint = generator_fingerprint()
     manifest = final / MANIFEST
     if manifest.is_file():
@@ -88,6 +111,13 @@ class SynthSource:
         return ensure_generated(self.preset, self.seed, self.cache_dir, self.jobs)
 
     def load(self, split: str) -> list[SceneSample]:
+        """Samples of ``split``; the preset's lock is held until they are in memory, so no other
+        process can replace the folder while its files are fingerprinted or read."""
         if self._source is None:
-            self._source = LokiSource(self.root, self.windows, self.cache_dir)
+            get_preset(self.preset)
+            with preset_lock(self.preset, self.seed, self.cache_dir):
+                root = _ensure_generated_locked(self.preset, self.seed, self.cache_dir, self.jobs)
+                source = LokiSource(root, self.windows, self.cache_dir)
+                source.load(split)  # every split is read (or built) at once, inside the lock
+            self._source = source
         return self._source.load(split)
