@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 
-.PHONY: install test test-full tables results-runs train smoke bench clean
+.PHONY: install test test-full tables results-runs train smoke bundle bench clean
 
 install:  ## virtual environment with everything (CPU torch first, so no CUDA build is pulled)
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,13 @@ tables:  ## paper tables and figures from RUNS (default results/runs, into resul
 # results/runs/<sweep name>/, replacing what was there for that sweep.
 results-runs:  ## copy finished sweeps' runs into results/runs (SWEEPS=...)
 	$(PY) -m loki_exp.results.export $(SWEEPS) --dest $(or $(DEST),results/runs)
+
+# `make bundle RUN=outputs/ours_ic_sg/DATE` writes that run's model (weights, composed model config, card
+# with its training command and test metrics) into src/loki_exp/pretrained/<experiment_name>/, the
+# default model of `python -m loki_exp.predict`.
+bundle:  ## bundle a finished run's model into the package (RUN=run folder)
+	$(if $(RUN),,$(error RUN= a finished run folder is needed, e.g. make bundle RUN=outputs/ours_ic_sg/DATE))
+	$(PY) -m loki_exp.predict bundle $(RUN)
 
 bench:  ## speed benchmarks that print their figures
 	$(PY) benchmarks/throughput.py
