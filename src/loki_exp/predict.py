@@ -49,13 +49,13 @@ import yaml
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from loki_exp import pretrained
 from loki_exp.data import schema, windows
 from loki_exp.data.batch import Forecast, SceneSample, collate_scenes
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.loki import SCENARIO_RE, LokiTables, load_scenes
 from loki_exp.data.windows import WindowConfig
 from loki_exp.models.base import ForecastModel
-from loki_exp import pretrained
 
 log = logging.getLogger(__name__)
 
@@ -345,7 +345,7 @@ class ScenarioForecast:
         dt = self.anchors[0].window.sample.dt
         return {
             "scenario": self.scenario, "model": self.predictor.name, "checkpoint": self.predictor.checkpoint,
-            "dt": float(dt), "predictions": [_anchor_json(a) for a in self.anchors],
+            "dt": round(float(dt), 9), "predictions": [_anchor_json(a) for a in self.anchors],
         }
 
     def anchor(self, frame: int | None = None) -> AnchorForecast:
