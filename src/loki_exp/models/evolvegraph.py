@@ -84,7 +84,7 @@ from torch_geometric.utils import scatter, softmax
 
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import mlp, rows
 
 LOG_SIGMA_RANGE = (-3.0, 3.0)  # σ between 0.05 and 20 input_scale units
 
@@ -122,13 +122,13 @@ class InteractionEncoder(nn.Module):
         """(edge-type logits [E, L], new edge state [E, H], updated nodes v² [N, H])."""
         sender, receiver = edges
         num_nodes = nodes.shape[0]
-        e1 = self.edge_in(torch.cat([nodes[receiver], nodes[sender], relative], dim=-1))
+        e1 = self.edge_in(torch.cat([rows(nodes, receiver), rows(nodes, sender), relative], dim=-1))
         proj = self.attn_proj(nodes)
-        score = F.leaky_relu(self.attn_vec(torch.cat([proj[receiver], proj[sender]], dim=-1)).squeeze(-1), 0.2)
+        score = F.leaky_relu(self.attn_vec(torch.cat([rows(proj, receiver), rows(proj, sender)], dim=-1)).squeeze(-1), 0.2)
         alpha = softmax(score, receiver, num_nodes=num_nodes)
         incoming = scatter(alpha[:, None] * e1, receiver, 0, num_nodes, reduce="sum")
         v2 = self.node_update(torch.cat([nodes, incoming], dim=-1))
-        e2 = self.edge_out(torch.cat([v2[receiver], v2[sender], e1], dim=-1))
+        e2 = self.edge_out(torch.cat([rows(v2, receiver), rows(v2, sender), e1], dim=-1))
         state = self.edge_gru(e2, edge_state)
         return self.to_logits(state), state, v2
 
@@ -201,7 +201,8 @@ class EvolveGraph(ForecastModel):
     def _relative(self, pos: Tensor, disp: Tensor, edges: Tensor) -> Tensor:
         """r_ij: sender minus receiver position and displacement, scaled [E, 4]."""
         sender, receiver = edges
-        return torch.cat([pos[sender] - pos[receiver], disp[sender] - disp[receiver]], dim=-1) / self.input_scale
+        relative = [rows(pos, sender) - rows(pos, receiver), rows(disp, sender) - rows(disp, receiver)]
+        return torch.cat(relative, dim=-1) / self.input_scale
 
     def _edge_kl(self, logits: Tensor) -> Tensor:
         """KL(q(z_ij) ‖ p(z)) summed over types, averaged over edges (0 without edges)."""
@@ -265,7 +266,7 @@ class EvolveGraph(ForecastModel):
     ) -> tuple[Tensor, Tensor]:
         """Edge-type-specific messages, GRU node update, head: (state, [Δ offset, log σ] scaled)."""
         sender, receiver = edges
-        pair = torch.cat([state[receiver], state[sender], self._relative(pos, disp, edges)], dim=-1)
+        pair = torch.cat([rows(state, receiver), rows(state, sender), self._relative(pos, disp, edges)], dim=-1)
         per_type = torch.stack([f(pair) for f in self.messages], dim=1)  # [E, L-1, H]
         message = (z[:, 1:, None] * per_type).sum(1)
         incoming = scatter(message, receiver, 0, state.shape[0], reduce="mean")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from torch import nn
+from torch import Tensor, nn
 
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.ReLU, final_activation: bool = False) -> nn.Sequential:
@@ -27,3 +27,14 @@ def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.ReLU, final_activ
         if i < len(sizes) - 2 or final_activation:
             layers.append(activation())
     return nn.Sequential(*layers)
+
+
+def rows(x: Tensor, index: Tensor) -> Tensor:
+    """``x[index]`` for a long ``index`` with repeats (edge endpoints, scene ids), reproducibly.
+
+    The backward of ``x[index]`` accumulates the gradient with parallel atomic adds on a
+    multi-threaded CPU, so two identical runs (or a resumed run and an uninterrupted one) drift
+    apart by rounding (S-GAN: 7e-8 after one epoch on 2 threads). ``index_select``'s backward is an
+    ordered ``index_add``: bit-identical on every run.
+    """
+    return x.index_select(0, index)

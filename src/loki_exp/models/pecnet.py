@@ -57,7 +57,7 @@ from torch_geometric.utils import scatter, softmax
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.goal_cvae import GoalCVAE
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import mlp, rows
 
 
 def fill_invalid_frames(pos: Tensor, valid: Tensor) -> Tensor:
@@ -170,9 +170,9 @@ class PECNet(ForecastModel):
         """``nonlocal_rounds`` rounds of masked non-local attention with a residual."""
         sender, receiver = edges
         for _ in range(self.nonlocal_rounds):
-            score = (self.nonlocal_theta(features)[receiver] * self.nonlocal_phi(features)[sender]).sum(-1)
+            score = (rows(self.nonlocal_theta(features), receiver) * rows(self.nonlocal_phi(features), sender)).sum(-1)
             weight = softmax(score, receiver, num_nodes=features.shape[0])
-            pooled = scatter(weight[:, None] * self.nonlocal_g(features)[sender], receiver, 0, features.shape[0])
+            pooled = scatter(weight[:, None] * rows(self.nonlocal_g(features), sender), receiver, 0, features.shape[0])
             features = features + pooled
         return features
 

@@ -39,7 +39,7 @@ from torch.optim import Optimizer
 
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import mlp, rows
 from loki_exp.models.scene_graph import masked_displacements, scene_pairs
 
 NOISE_MIX = ("global", "ped")
@@ -68,7 +68,8 @@ class PoolHiddenNet(nn.Module):
 
     def forward(self, h: Tensor, last_pos: Tensor, scene: Tensor) -> Tensor:
         receiver, sender = scene_pairs(scene, include_self=True)
-        feat = self.mlp(torch.cat([self.embed(last_pos[sender] - last_pos[receiver]), h[sender]], dim=-1))
+        relative = rows(last_pos, sender) - rows(last_pos, receiver)
+        feat = self.mlp(torch.cat([self.embed(relative), rows(h, sender)], dim=-1))
         pooled = feat.new_zeros(h.shape[0], feat.shape[-1])
         index = receiver[:, None].expand_as(feat)
         return pooled.scatter_reduce(0, index, feat, reduce="amax", include_self=False)

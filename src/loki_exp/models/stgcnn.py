@@ -44,6 +44,7 @@ from torch import Tensor, nn
 
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
+from loki_exp.models.layers import rows
 from loki_exp.models.scene_graph import masked_displacements, scene_pairs
 
 GRAPHS = ("velocity_laplacian", "position_adjacency")
@@ -62,7 +63,7 @@ class WindowGraph:
     def aggregate(self, x: Tensor) -> Tensor:
         """x [A, C, T] -> (L_t x_t) for every t, i.e. the einsum ``nctv,tvw->nctw`` of the original."""
         out = self.self_weight[:, None, :] * x
-        return out.index_add(0, self.receiver, self.pair_weight[:, None, :] * x[self.sender])
+        return out.index_add(0, self.receiver, self.pair_weight[:, None, :] * rows(x, self.sender))
 
 
 def window_graph(disp: Tensor, pos: Tensor, valid: Tensor, scene: Tensor, graph: str) -> WindowGraph:
@@ -104,9 +105,9 @@ class WindowBatchNorm(nn.BatchNorm1d):
         present = count > 0
         count = count.clamp_min(1)[:, None]
         mean = torch.zeros(num_scenes, x.shape[1], dtype=x.dtype, device=x.device).index_add(0, scene, x.sum(2)) / count
-        centred = x - mean[scene][..., None]
+        centred = x - rows(mean, scene)[..., None]
         var = torch.zeros_like(mean).index_add(0, scene, (centred**2).sum(2)) / count  # biased, as BatchNorm
-        out = centred * torch.rsqrt(var[scene][..., None] + self.eps)
+        out = centred * torch.rsqrt(rows(var, scene)[..., None] + self.eps)
         out = out * self.weight[None, :, None] + self.bias[None, :, None]
         with torch.no_grad():
             mean, unbiased = mean[present], (var * count / (count - 1).clamp_min(1))[present]
