@@ -6,6 +6,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: plots go to TensorBoard and PNG files only
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from loki_exp.data import schema  # noqa: E402
@@ -14,10 +15,16 @@ from loki_exp.data.batch import Forecast, SceneBatch  # noqa: E402
 TYPE_COLOURS = {schema.VEHICLE: "tab:blue", schema.PEDESTRIAN: "tab:orange"}
 
 
-def plot_scene(batch: SceneBatch, forecast: Forecast, scene: int, title: str | None = None) -> Figure:
+def plot_scene(batch: SceneBatch, forecast: Forecast, scene: int, title: str | None = None,
+               ax: Axes | None = None) -> Figure:
     """One scene of a batch: observed past (solid), ground-truth future (dashed, targets only),
-    the K predicted futures (thin, translucent) and the road entrance/exit nodes (grey crosses)."""
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=80)
+    the K predicted futures (thin, translucent) and the road entrance/exit nodes (grey crosses).
+    Drawn into ``ax`` when given (a panel of a larger figure), else into a figure of its own."""
+    own = ax is None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 6), dpi=80)
+    else:
+        fig = ax.figure
     agents = (batch.scene == scene).nonzero().flatten().tolist()
     traj = forecast.traj.detach().cpu()
     obs, obs_valid = batch.obs_pos.cpu(), batch.obs_valid.cpu()
@@ -43,5 +50,6 @@ def plot_scene(batch: SceneBatch, forecast: Forecast, scene: int, title: str | N
     ax.set_ylabel("y [m]")
     ax.legend(loc="upper right", fontsize=7)
     ax.set_title(title or f"scene {scene}, N = {traj.shape[0]}")
-    fig.tight_layout()
+    if own:
+        fig.tight_layout()
     return fig
