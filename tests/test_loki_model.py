@@ -56,11 +56,11 @@ def test_overfits_one_batch_far_below_constant_velocity():
 
     # The decoder follows its goal: a goal moved by 5 m moves the predicted endpoint with it.
     with torch.no_grad():
-        context, goal = net.encode_observation(batch), net.ground_truth_goal(batch)
+        frame, cv_step = net.frames(batch)
+        context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
         ends = []
-        for shift in (0.0, 5.0):
-            h0 = torch.cat([context, net.goal_proposal.encode_destination(goal + shift)], dim=-1)
-            ends.append(net.decode(batch, h0, goal + shift, 1, None).velocity.sum(dim=1))
+        for shift in (0.0, 5.0):  # in each agent's frame, as the decoder's velocities
+            ends.append(net.decode_goals(batch, context, (goal + shift)[None], frame, cv_step).velocity.sum(dim=1))
         along = ((ends[1] - ends[0]) @ torch.tensor([1.0, 1.0]) / math.sqrt(2)).mean()
         assert along > 0.4 * 5 * math.sqrt(2)
     # and the 20 sampled goals give 20 different futures
@@ -148,9 +148,9 @@ def test_without_intention_heads_get_no_gradient_and_actions_are_ignored():
     batch = make_batch(seed=6)
     net = model(use_intention=False).train()
     net.loss(batch)["total"].backward()
-    heads = [*net.vehicle_intention_predictor.parameters(), *net.pedestrian_intention_predictor.parameters()]
+    heads = [*net.decoder.vehicle_intention_predictor.parameters(), *net.decoder.pedestrian_intention_predictor.parameters()]
     assert all(p.grad is None for p in heads)
-    assert net.trajectory_predictor[0].weight.grad is not None
+    assert net.decoder.trajectory_predictor[0].weight.grad is not None
     net.eval()
     forecast = net.predict(batch, 1)
     assert forecast.vehicle_intent_logits is None and forecast.pedestrian_intent_logits is None
@@ -164,7 +164,7 @@ def test_with_intention_the_heads_are_trained_through_both_losses():
     batch = make_batch(seed=6)
     net = model().train()
     net.loss(batch)["traj"].backward()  # the trajectory head is conditioned on the predicted intentions
-    assert net.vehicle_intention_predictor[0].weight.grad.abs().sum() > 0
+    assert net.decoder.vehicle_intention_predictor[0].weight.grad.abs().sum() > 0
 
 
 @pytest.mark.parametrize("use_scene_graph", [False, True])
@@ -292,9 +292,9 @@ def test_config_builds_the_paper_model_and_experiments_set_the_flags():
     net = instantiate(OmegaConf.load(CONF / "model" / "loki.yaml"))
     assert isinstance(net, LokiModel)
     assert (net.lambda_gpn, net.lambda_intent, net.lambda_traj) == (1.0, 100.0, 200.0)
-    assert net.transformer_conv.heads == 1 and net.transformer_conv.in_channels == 80
-    assert [m.out_features for m in net.trajectory_predictor if hasattr(m, "out_features")] == [80, 40, 2]
-    assert net.trajectory_predictor[0].in_features == 93 and net.encoder_past.input_size == 21
+    assert net.decoder.transformer_conv.heads == 1 and net.decoder.transformer_conv.in_channels == 80
+    assert [m.out_features for m in net.decoder.trajectory_predictor if hasattr(m, "out_features")] == [80, 40, 2]
+    assert net.decoder.trajectory_predictor[0].in_features == 93 and net.encoder_past.input_size == 21
     flags = {}
     for name in ("ours", "ours_ic", "ours_ic_sg", "ours_ic_oracle"):
         cfg = OmegaConf.load(CONF / "experiment" / f"{name}.yaml")
@@ -307,3 +307,62 @@ def test_config_builds_the_paper_model_and_experiments_set_the_flags():
     }
     with pytest.raises(ValueError, match="trajectory_sizes"):
         LokiModel(trajectory_sizes=(80, 40, 2))
+
+
+# --------------------------------------------------------------------------------- decoder graph
+def two_agents_meeting(gap: float = 30.0, step: float = 1.0) -> SceneBatch:
+    """Two vehicles on the x axis, ``gap`` m apart, driving at each other at ``step`` m per frame; no roads."""
+    rng = np.random.default_rng(0)
+    scene = make_scene(rng, num_agents=2, num_roads=0)
+    t = np.arange(scene.obs_pos.shape[1] + scene.fut_pos.shape[1], dtype=np.float32) - (scene.obs_pos.shape[1] - 1)
+    x = np.stack([t * step, gap - t * step])  # last observed frame: x = 0 and x = gap
+    pos = np.stack([x, np.zeros_like(x)], axis=-1)
+    scene.obs_pos, scene.fut_pos = pos[:, : scene.obs_pos.shape[1]].copy(), pos[:, scene.obs_pos.shape[1] :].copy()
+    scene.agent_type[:] = schema.VEHICLE
+    scene.obs_vehicle_action[:] = 0
+    scene.obs_pedestrian_action[:] = schema.PEDESTRIAN_NONE
+    return collate_scenes([scene], agent_radius=20.0, road_radius=35.0)
+
+
+def constant_velocity_decoder(net: LokiModel) -> LokiModel:
+    """Zero the trajectory head's last layer: with residual velocities every rollout is exactly constant velocity."""
+    with torch.no_grad():
+        net.decoder.trajectory_predictor[-1].weight.zero_()
+        net.decoder.trajectory_predictor[-1].bias.zero_()
+    return net
+
+
+def edges_per_step(net: LokiModel, batch: SceneBatch) -> list[int]:
+    """Number of edges the TransformerConv receives at each future step of a N = 1 prediction."""
+    counts: list[int] = []
+    hook = net.decoder.transformer_conv.register_forward_pre_hook(lambda _, args: counts.append(args[1].shape[1]))
+    try:
+        net.predict(batch, 1)
+    finally:
+        hook.remove()
+    return counts
+
+
+def test_per_step_graph_joins_agents_once_they_come_within_the_radius():
+    batch = two_agents_meeting()  # 30 m apart, closing at 2 m per frame: 20 m apart before step 5
+    assert batch.edge_index_aa.shape[1] == 0  # too far apart at the last observed frame
+    net = constant_velocity_decoder(model(graph_per_step=True))
+    assert edges_per_step(net, batch) == [0] * 5 + [2] * 20  # |30 - 2k| <= 20 from step 5 on (they pass at 15)
+    fixed = constant_velocity_decoder(model(graph_per_step=False))
+    assert edges_per_step(fixed, batch) == [0] * batch.t_fut  # the paper-deviating variant never rebuilds
+
+
+def test_intention_in_state_reaches_the_neighbour_through_the_graph():
+    """With SG on, a neighbour's (oracle) intention at step 0 changes an agent's prediction from step 1 on,
+    and only through the state the intention is written into (velocities are pure constant velocity here)."""
+    batch = two_agents_meeting(gap=10.0, step=0.2)
+    other = batch.fut_intent.clone()
+    other[1, 0] = 4 if int(other[1, 0]) != 4 else 5  # the sender's intention at step 0 only
+    changed = {}
+    for in_state in (True, False):
+        net = constant_velocity_decoder(model(oracle_intention_hz=5.0, intention_in_state=in_state))
+        a, b = net.predict(batch, 1), net.predict(batch.replace(fut_intent=other), 1)
+        steps = (a.vehicle_intent_logits[0, 0] - b.vehicle_intent_logits[0, 0]).abs().amax(-1)  # receiver 0
+        assert steps[0] == 0  # step 0 is decided before the intention exists
+        changed[in_state] = bool(steps[1] > 1e-6)
+    assert changed == {True: True, False: False}

@@ -21,3 +21,17 @@ alpha_goal: 1.0  # alpha_2
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 1.1  # z ~ N(0, 1.1) for N > 1
 position_scale: 1.0  # metres per model unit (inputs, goals, velocities)
+# Choices where the paper is silent (loki_exp.models.loki docstring gives the measured effect of each):
+agent_frame: true  # inputs, goals and velocities in each agent's frame (x along its heading)
+frame_min_speed: 1.0  # m/s: slower agents take their box heading instead of their motion
+residual_velocity: true  # the trajectory head predicts a correction to the constant-velocity step
+goal_relative_to_cv: true  # the CVAE models the endpoint minus the constant-velocity endpoint
+cv_k_vehicle: 1  # constant-velocity reference inside the model: velocities averaged (vehicles)
+cv_k_pedestrian: 5  # (pedestrians)
+# Paper-fidelity switches (issue 9): true = the paper's behaviour unless stated.
+graph_per_step: true  # rebuild the radius graph at every future step from the predicted positions
+goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
+intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
+intent_weight_power: 1.0  # 1 = the paper's inverse-frequency intention weights; < 1 tempers them
+agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
+road_radius: 35.0  # m, road entrance/exit -> agent edges

@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
+import torch
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import Callback
@@ -72,16 +74,45 @@ def run_identity(cfg: DictConfig) -> dict[str, Any]:
     }
 
 
-def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:
-    """Data module, model, system, callbacks, loggers and trainer of ``cfg`` (nothing is run)."""
-    datamodule = instantiate(cfg.data, seed=int(cfg.seed))  # the run seed fixes the training order
-    if not isinstance(datamodule, SceneDataModule):
-        raise TypeError(f"data config built a {type(datamodule).__name__}; expected a SceneDataModule")
-    model = instantiate(cfg.model)
-    if not isinstance(model, ForecastModel):
-        raise TypeError(f"model config built a {type(model).__name__}; expected a ForecastModel")
+#: Where a checkpoint records which model it holds (written by :class:`CheckpointIdentity`).
+IDENTITY_KEY = "loki_exp"
+EXPERIMENT_DIR = Path(__file__).resolve().parent / "conf" / "experiment"
+
+
+class CheckpointIdentity(Callback):
+    """Writes the model's class and config into every checkpoint, so that evaluating or resuming
+    with a checkpoint of another model can say which model it holds (plain types: weights_only)."""
+
+    def __init__(self, model_config: dict[str, Any], experiment: str | None) -> None:
+        self.record = {"model": model_config.get("_target_"), "model_config": model_config, "experiment": experiment}
+
+    def on_save_checkpoint(self, trainer: L.Trainer, pl_module: L.LightningModule, checkpoint: dict[str, Any]) -> None:
+        checkpoint[IDENTITY_KEY] = self.record
+
+
+def experiments_with_schedules() -> list[str]:
+    """The experiments of conf/experiment/ that define ``schedules:`` (what ``schedule=`` selects from)."""
+    return sorted(path.stem for path in EXPERIMENT_DIR.glob("*.yaml")
+                  if "schedules" in (yaml.safe_load(path.read_text()) or {}))
+
+
+def check_schedule(cfg: DictConfig) -> None:
+    """``schedule=`` other than the default must select one of the experiment's ``schedules:``
+    (on an experiment without them it would silently do nothing)."""
+    schedule = cfg.get("schedule", "paper")
+    schedules = cfg.get("schedules")
+    name = cfg.get("experiment_name")
+    if schedules is None and schedule != "paper":
+        raise ValueError(f"schedule={schedule} but experiment {name!r} defines no schedules: (it would change "
+                         f"nothing); experiments with schedules: {', '.join(experiments_with_schedules())}")
+    if schedules is not None and schedule not in schedules:
+        raise ValueError(f"schedule={schedule}; experiment {name!r} has schedules {sorted(schedules)}")
+
+
+def build_system(cfg: DictConfig, model: ForecastModel) -> ForecastSystem:
+    """The ForecastSystem of ``cfg.system`` around ``model`` (the optimiser from the optimizer group)."""
     system_cfg = cfg.system
-    system = ForecastSystem(
+    return ForecastSystem(
         model=model,
         optimizer=instantiate(system_cfg.optimizer),
         scheduler=instantiate(system_cfg.scheduler) if system_cfg.get("scheduler") else None,
@@ -90,14 +121,107 @@ def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:
         protocol=system_cfg.protocol,
         extra_protocols=list(system_cfg.get("extra_protocols", [])),
     )
+
+
+def trainer_settings_for(model: ForecastModel, trainer_cfg: DictConfig) -> dict[str, Any]:
+    """Trainer arguments the model decides: a model that steps itself (manual optimisation, e.g.
+    S-GAN) clips inside its step, and Lightning rejects ``gradient_clip_val`` for it."""
+    if model.manual_optimization and trainer_cfg.get("gradient_clip_val"):
+        log.warning("%s optimises itself (manual optimisation) and clips inside its own step: "
+                    "trainer.gradient_clip_val=%s is not used", type(model).__name__, trainer_cfg.gradient_clip_val)
+        return {"gradient_clip_val": None}
+    return {}
+
+
+def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:
+    """Data module, model, system, callbacks, loggers and trainer of ``cfg`` (nothing is run)."""
+    check_schedule(cfg)  # evaluate rebuilds runs through here too
+    datamodule = instantiate(cfg.data, seed=int(cfg.seed))  # the run seed fixes the training order
+    if not isinstance(datamodule, SceneDataModule):
+        raise TypeError(f"data config built a {type(datamodule).__name__}; expected a SceneDataModule")
+    model = instantiate(cfg.model)
+    if not isinstance(model, ForecastModel):
+        raise TypeError(f"model config built a {type(model).__name__}; expected a ForecastModel")
+    system = build_system(cfg, model)
     callbacks = instantiate_group(cfg.get("callbacks"), Callback)
     identity = run_identity(cfg)
     for callback in callbacks:
         if isinstance(callback, MetricsJsonWriter):
             callback.identity.update(identity)
+    model_config = OmegaConf.to_container(cfg.model, resolve=True)
+    extra = [CheckpointIdentity(model_config, identity["experiment"])]
     loggers = instantiate_group(cfg.get("logger"), Logger) if with_loggers else []
-    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    trainer = instantiate(cfg.trainer, callbacks=callbacks + extra, logger=loggers or False,
+                          **trainer_settings_for(model, cfg.trainer))
     return Run(datamodule=datamodule, system=system, trainer=trainer, callbacks=callbacks)
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """A checkpoint's contents without unpickling arbitrary objects (``weights_only``)."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - unreadable, truncated, or holding non-weight objects
+        raise ValueError(f"checkpoint {path} cannot be loaded as plain weights ({type(err).__name__}: "
+                         f"{str(err).splitlines()[0] if str(err) else ''}); expected a loki_exp checkpoint") from None
+
+
+def _short(target: str | None) -> str:
+    return target.rsplit(".", 1)[-1] if target else "an unrecorded model"
+
+
+def check_checkpoint(path: str | Path, system: ForecastSystem, cfg: DictConfig, where: str) -> None:
+    """Fail clearly unless the checkpoint at ``path`` holds the model ``cfg`` builds (class, shapes).
+
+    ``where`` names the config's origin in the message (a run folder, "the command line").
+    """
+    checkpoint = load_checkpoint(path)
+    record = checkpoint.get(IDENTITY_KEY) or {}
+    built_target = cfg.model.get("_target_")
+    built = f"{_short(built_target)} (experiment {cfg.get('experiment_name')!r})"
+    held_target = record.get("model")
+    held = f"{_short(held_target)} (experiment {record.get('experiment')!r})" if held_target else None
+    if held_target and held_target != built_target:
+        raise ValueError(f"checkpoint {path} holds a {held} model, but {where} builds a {built}; "
+                         "expected a checkpoint of the same model")
+    stored = checkpoint.get("state_dict")
+    if not isinstance(stored, dict):
+        raise ValueError(f"checkpoint {path} has no state_dict; expected a Lightning checkpoint of a loki_exp run")
+    expected = system.state_dict()
+    problems = [f"{k}: missing" for k in expected if k not in stored]
+    problems += [f"{k}: not in the model" for k in stored if k not in expected]
+    problems += [f"{k}: {list(stored[k].shape)} in the checkpoint, {list(v.shape)} built"
+                 for k, v in expected.items() if k in stored and tuple(stored[k].shape) != tuple(v.shape)]
+    if problems:
+        differing = _config_differences(record.get("model_config") or {}, OmegaConf.to_container(cfg.model, resolve=True))
+        raise ValueError(
+            f"checkpoint {path} holds {'a ' + held if held else 'weights of another model'} whose weights do "
+            f"not fit the {built} that {where} builds ({len(problems)} tensors differ, e.g. "
+            f"{'; '.join(problems[:3])})" + (f"; model settings differ: {differing}" if differing else "")
+            + "; expected a checkpoint of the same model and shape")
+
+
+def _config_differences(held: dict[str, Any], built: dict[str, Any]) -> str:
+    keys = [k for k in sorted(set(held) | set(built)) if held.get(k) != built.get(k)]
+    return ", ".join(f"{k}={held.get(k)!r} in the checkpoint vs {built.get(k)!r}" for k in keys[:4])
+
+
+def check_run_settings(cfg: DictConfig) -> None:
+    """Settings that contradict each other fail before any data is generated or read."""
+    if not cfg.get("train", True) and cfg.get("test", True) and cfg.get("ckpt_path") is None:
+        raise ValueError("train=false needs ckpt_path= (the checkpoint to test); expected ckpt_path=PATH "
+                         "or ckpt_path=last")
+    check_schedule(cfg)
+
+
+def resolve_checkpoint(ckpt_path: str | None, trainer: L.Trainer) -> Path | None:
+    """The file ``ckpt_path`` names (``last``: the checkpoint callback's last.ckpt), None if none exists yet."""
+    if ckpt_path is None:
+        return None
+    if ckpt_path == "last":
+        dirpath = getattr(trainer.checkpoint_callback, "dirpath", None)
+        path = Path(dirpath) / "last.ckpt" if dirpath else None
+        return path if path is not None and path.is_file() else None
+    return Path(ckpt_path)
 
 
 def best_checkpoint(trainer: L.Trainer) -> str | None:
@@ -113,22 +237,35 @@ def train(cfg: DictConfig) -> float | None:
     The returned value is ``cfg.optimized_metric`` of the best checkpoint (validation minADE, N = 20),
     what Hydra sweepers minimise.
     """
+    check_run_settings(cfg)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg)
     trainer = run.trainer
-    if cfg.get("train", True):
-        trainer.fit(run.system, datamodule=run.datamodule, ckpt_path=cfg.get("ckpt_path"))
+    resume = resolve_checkpoint(cfg.get("ckpt_path"), trainer)
+    if resume is not None:  # another model's checkpoint fails here, naming both models
+        check_checkpoint(resume, run.system, cfg, "the run's config")
+    learns = any(p.requires_grad for p in run.system.model.parameters())
+    if cfg.get("train", True) and not learns:
+        # A reference with no parameters (the constant-velocity model): nothing to fit, so its
+        # validation numbers come from one validation pass (they choose its settings, never test).
+        log.info("%s has no trainable parameters: validating and testing without fitting",
+                 type(run.system.model).__name__)
+        trainer.validate(run.system, datamodule=run.datamodule, verbose=False)
+    elif cfg.get("train", True):
+        trainer.fit(run.system, datamodule=run.datamodule, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
     elif cfg.get("ckpt_path") is None and cfg.get("test", True):
         raise ValueError("train=false needs ckpt_path= (the checkpoint to test)")
     if cfg.get("test", True):
-        if cfg.get("train", True):
+        if cfg.get("train", True) and not learns:
+            ckpt = None
+        elif cfg.get("train", True):
             ckpt = best_checkpoint(trainer)
             if ckpt is None:
                 log.warning("no best checkpoint was saved (validation disabled?): testing the final weights")
         else:
             ckpt = cfg.ckpt_path
         log.info("testing checkpoint %s", ckpt or "<final weights>")
-        trainer.test(run.system, datamodule=run.datamodule, ckpt_path=ckpt, verbose=False)
+        trainer.test(run.system, datamodule=run.datamodule, ckpt_path=ckpt, verbose=False, weights_only=True)
     callback = trainer.checkpoint_callback
     score = getattr(callback, "best_model_score", None) if callback is not None else None
     if score is None:

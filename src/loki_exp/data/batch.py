@@ -52,6 +52,9 @@ class SceneSample:
     road_pos: np.ndarray  # [R, 2] float32
     track_ids: tuple[str, ...]  # [A], for plots and debugging
     oversample_weight: float = 1.0  # > 1 for windows with rare manoeuvres (training sampler)
+    #: [A] float32 world heading (rad) of each agent's box at the last observed frame; NaN where the
+    #: dataset has none (ETH/UCY). Models may use it to orient an agent-centric frame.
+    last_heading: np.ndarray | None = None
 
     @property
     def num_agents(self) -> int:
@@ -81,6 +84,7 @@ class SceneBatch:
     road_scene: Tensor  # [R] long
     edge_index_aa: Tensor  # [2, E_aa] long (sender, receiver) agent indices, both directions
     edge_index_ra: Tensor  # [2, E_ra] long (road index, agent index); road nodes never receive
+    last_heading: Tensor  # [A] world box heading at the last observed frame (rad), NaN unknown
     num_scenes: int
     dt: float
 
@@ -185,6 +189,9 @@ def collate_scenes(samples: Sequence[SceneSample], agent_radius: float, road_rad
         road_scene=torch.repeat_interleave(torch.arange(len(samples)), torch.tensor(road_counts)),
         edge_index_aa=torch.as_tensor(np.concatenate(aa, axis=1), dtype=torch.long),
         edge_index_ra=torch.as_tensor(np.concatenate(ra, axis=1), dtype=torch.long),
+        last_heading=torch.as_tensor(np.concatenate([
+            s.last_heading if s.last_heading is not None else np.full(s.num_agents, np.nan) for s in samples
+        ]), dtype=torch.float32),
         num_scenes=len(samples),
         dt=dt,
     )

@@ -103,6 +103,7 @@ class _Grid:
     agent_class: np.ndarray  # [N]
     present: np.ndarray  # [N, F]
     pos: np.ndarray  # [N, F, 2] (0 where absent)
+    heading: np.ndarray  # [N, F] world box heading (rad; NaN where absent or unknown)
     vehicle_action: np.ndarray  # [N, F] VEHICLE_INTENTS index of the current action (None if absent)
     pedestrian_action: np.ndarray  # [N, F]
     intent: np.ndarray  # [N, F] class of the current action in the agent's vocabulary, or IGNORE
@@ -166,6 +167,7 @@ def _grid(scenario: str, rows: pd.DataFrame) -> _Grid:
         agent_class=first["agent_class"].map(schema.AGENT_CLASS_INDEX).to_numpy(np.int64),
         present=dense(np.ones(len(rows), bool), False, bool),
         pos=dense(rows[["x", "y"]].to_numpy(np.float64), 0.0, np.float64),
+        heading=dense(rows["heading"].to_numpy(np.float64), np.nan, np.float64),
         vehicle_action=dense(veh_in, schema.VEHICLE_NONE, np.int64),
         pedestrian_action=dense(ped_in, schema.PEDESTRIAN_NONE, np.int64),
         intent=dense(row_intent, schema.IGNORE_INTENT, np.int64),
@@ -250,6 +252,7 @@ def _scenario_windows(scenario: str, grid: _Grid, roads: pd.DataFrame, config: W
             road_pos=_road_positions(roads_seen, anchor),
             track_ids=tuple(grid.track_ids[sel].tolist()),
             oversample_weight=config.rare_oversample if rare else 1.0,
+            last_heading=grid.heading[sel, anchor].astype(np.float32),
         ))
         counts["targets"] += int(tgt.sum())
     return samples

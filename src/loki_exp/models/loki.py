@@ -69,24 +69,48 @@ from torch_geometric.nn import TransformerConv
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
+from loki_exp.models.agent_frame import AgentFrame
 from loki_exp.models.base import ForecastModel
+from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.layers import mlp
+from loki_exp.models.scene_graph import scene_pairs
 
 log = logging.getLogger(__name__)
 
 NUM_INTENT_INPUTS = schema.NUM_VEHICLE_INTENTS + schema.NUM_PEDESTRIAN_INTENTS  # 13
 NUM_LANE_FLAGS = len(schema.LANE_COLUMNS)  # 6
 ENCODER_INPUTS = 2 + NUM_INTENT_INPUTS + NUM_LANE_FLAGS  # 21
+#: Logit given to the classes a head is never trained on (None, Cut in): out of every softmax.
+UNTRAINED_LOGIT = -1.0e4
+
+
+def trainable_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
+    """[C] bool: the classes of a head that are trained and predicted (the paper's scored ones)."""
+    mask = torch.zeros(num_classes, dtype=torch.bool)
+    mask[list(scored)] = True
+    return mask
 
 
 @dataclass
 class DecoderOutput:
-    """Rollout of the scene graph + prediction module over N = K·A agent nodes."""
+    """Rollout of the scene graph + prediction module over N = K·A agent nodes (agent frames)."""
 
-    velocity: Tensor  # [N, T_fut, 2] per-frame displacement, model units
+    velocity: Tensor  # [N, T_fut, 2] per-frame displacement in the agent's frame, model units
     vehicle_logits: Tensor | None  # [N, T_fut, 8]
     pedestrian_logits: Tensor | None  # [N, T_fut, 5]
+
+
+@dataclass
+class CandidateEdges:
+    """Edges a step may use over nodes [K·A agents, R roads]: (sender, receiver) and each one's radius.
+
+    With a per-step graph these are all same-scene pairs, kept at a step when the two nodes are
+    within ``radius``; with the fixed graph they are the batch's edges, always kept.
+    """
+
+    index: Tensor  # [2, E] (sender, receiver); receivers are agents
+    radius: Tensor  # [E] metres (inf: always kept)
 
 
 def oracle_intentions(fut_intent: Tensor, agent_type: Tensor, stride: int) -> Tensor:
@@ -101,14 +125,185 @@ def oracle_intentions(fut_intent: Tensor, agent_type: Tensor, stride: int) -> Te
     return torch.where(held == none[:, None], torch.full_like(held, schema.IGNORE_INTENT), held)
 
 
-def inverse_frequency_weights(counts: np.ndarray, ignored: Sequence[int]) -> np.ndarray:
-    """w_c = n / (C · n_c) over the C classes seen (n their total); 0 for unseen and ignored classes."""
+def inverse_frequency_weights(counts: np.ndarray, ignored: Sequence[int], power: float = 1.0) -> np.ndarray:
+    """w_c = (n / (C · n_c))^power over the C classes seen (n their total); 0 for unseen and ignored.
+
+    ``power`` = 1 is the paper's inverse frequency; < 1 tempers it (see ``intent_weight_power``).
+    """
     counts = counts.astype(np.float64).copy()
     counts[list(ignored)] = 0
     seen = counts > 0
     weights = np.zeros_like(counts)
-    weights[seen] = counts[seen].sum() / (seen.sum() * counts[seen])
+    weights[seen] = (counts[seen].sum() / (seen.sum() * counts[seen])) ** power
     return weights
+
+
+class SceneGraphDecoder(nn.Module):
+    """The paper's "scene graph + prediction module": one recurrent step per future frame.
+
+    Per step k, over agent nodes (K goal samples stacked) and road entrance/exit nodes:
+    edges (per-step radius graph or the fixed one) → e_ij = MLP(Δp_ij, v_j, v_i, v_j − v_i) in the
+    receiver's frame → h̃ = TransformerConv(h, e) → intentions P(I^k) = softmax(MLP_type(h̃)) →
+    V̂^k = v_cv + MLP_traj([h̃, ι^k]) → p^{k+1} = p^k + V̂^k →
+    h^{k+1} = GRU([V̂^k, p^{k+1}, (G − p^{k+1}), (ι^k)], h̃).
+    """
+
+    def __init__(
+        self,
+        state: int,
+        edge_attr_sizes: Sequence[int],
+        vehicle_intention_sizes: Sequence[int],
+        pedestrian_intention_sizes: Sequence[int],
+        trajectory_sizes: Sequence[int],
+        use_intention: bool,
+        use_scene_graph: bool,
+        graph_per_step: bool,
+        goal_in_decoder_input: bool,
+        intention_in_state: bool,
+        residual_velocity: bool,
+        agent_radius: float,
+        road_radius: float,
+    ) -> None:
+        super().__init__()
+        self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
+        self.graph_per_step = graph_per_step
+        self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
+        self.residual_velocity = residual_velocity
+        self.agent_radius, self.road_radius = agent_radius, road_radius
+        self.edge_attr = mlp(edge_attr_sizes)
+        self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
+        self.transformer_conv = TransformerConv(state, state, heads=1, edge_dim=edge_attr_sizes[-1])
+        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes)
+        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes)
+        self.trajectory_predictor = mlp(trajectory_sizes)
+        gru_inputs = 4 + 2 * goal_in_decoder_input + NUM_INTENT_INPUTS * intention_in_state
+        self.rnn_future = nn.GRUCell(gru_inputs, state)
+        self.register_buffer("vehicle_trainable", trainable_intent_mask(
+            schema.NUM_VEHICLE_INTENTS, schema.VEHICLE_SCORED_INTENTS), persistent=False)
+        self.register_buffer("pedestrian_trainable", trainable_intent_mask(
+            schema.NUM_PEDESTRIAN_INTENTS, schema.PEDESTRIAN_SCORED_INTENTS), persistent=False)
+
+    # ------------------------------------------------------------------------------ the graph
+    def candidate_edges(self, batch: SceneBatch, num_samples: int) -> CandidateEdges:
+        """Edges over [K·A agents, R roads] for K stacked copies of the batch (no Python loop)."""
+        a, k = batch.num_agents, num_samples
+        device = batch.obs_pos.device
+        if not self.use_scene_graph:
+            return CandidateEdges(torch.zeros(2, 0, dtype=torch.long, device=device), torch.zeros(0, device=device))
+        if self.graph_per_step:
+            nodes_scene = torch.cat([batch.scene, batch.road_scene])
+            recv, send = scene_pairs(nodes_scene)
+            keep = recv < a  # road nodes never receive
+            send, recv = send[keep], recv[keep]
+            radius = torch.where(send < a, self.agent_radius, self.road_radius).to(batch.obs_pos.dtype)
+        else:
+            send = torch.cat([batch.edge_index_aa[0], batch.edge_index_ra[0] + a])
+            recv = torch.cat([batch.edge_index_aa[1], batch.edge_index_ra[1]])
+            radius = torch.full(send.shape, float("inf"), device=device)
+        offsets = (torch.arange(k, device=device) * a)[:, None]
+        is_road = send >= a
+        send_k = torch.where(is_road, send - a + k * a, send + offsets)  # roads shared by the copies
+        recv_k = recv + offsets
+        return CandidateEdges(torch.stack([send_k.reshape(-1), recv_k.reshape(-1)]), radius.repeat(k))
+
+    def edge_features(self, pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
+        """MLP(Δp, v_j, v_i, v_j − v_i) with every vector in the receiving agent's frame (model units)."""
+        send, recv = edges
+        local = lambda vec: frame.rotate_to_local_at(vec, recv)
+        v_j, v_i = vel[send], vel[recv]
+        raw = torch.cat([local(pos[send] - pos[recv]), local(v_j), local(v_i), local(v_j - v_i)], dim=-1)
+        return self.edge_attr(raw)
+
+    # ---------------------------------------------------------------------------- intentions
+    def intention_logits(self, h: Tensor, is_vehicle: Tensor) -> tuple[Tensor, Tensor]:
+        """Each agent's own-type head only (the other type's logits are never read: they are the
+        constant :data:`UNTRAINED_LOGIT`); untrained classes (None, Cut in) get it too."""
+        veh = h.new_full((h.shape[0], schema.NUM_VEHICLE_INTENTS), UNTRAINED_LOGIT)
+        ped = h.new_full((h.shape[0], schema.NUM_PEDESTRIAN_INTENTS), UNTRAINED_LOGIT)
+        rows_v, rows_p = is_vehicle.nonzero().squeeze(1), (~is_vehicle).nonzero().squeeze(1)
+        veh = veh.index_put((rows_v,), self.vehicle_intention_predictor(h[rows_v]))
+        ped = ped.index_put((rows_p,), self.pedestrian_intention_predictor(h[rows_p]))
+        veh = veh.masked_fill(~self.vehicle_trainable, UNTRAINED_LOGIT)
+        ped = ped.masked_fill(~self.pedestrian_trainable, UNTRAINED_LOGIT)
+        return veh, ped
+
+    @staticmethod
+    def intention_input(
+        is_vehicle: Tensor, vehicle_logits: Tensor, pedestrian_logits: Tensor, oracle: Tensor | None
+    ) -> Tensor:
+        """ι (13): own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
+        n_veh, n_ped = schema.NUM_VEHICLE_INTENTS, schema.NUM_PEDESTRIAN_INTENTS
+        vehicle_p, pedestrian_p = vehicle_logits.softmax(-1), pedestrian_logits.softmax(-1)
+        one_hot = lambda index, num: F.one_hot(index, num).to(vehicle_p)
+        if oracle is not None:  # labels are in the agent's own vocabulary; clamping only touches the unused part
+            known = (oracle != schema.IGNORE_INTENT)[:, None]
+            label = oracle.clamp(min=0)
+            vehicle_p = torch.where(known, one_hot(label.clamp(max=n_veh - 1), n_veh), vehicle_p)
+            pedestrian_p = torch.where(known, one_hot(label.clamp(max=n_ped - 1), n_ped), pedestrian_p)
+        vehicle_none = one_hot(torch.tensor(schema.VEHICLE_NONE, device=vehicle_p.device), n_veh)
+        pedestrian_none = one_hot(torch.tensor(schema.PEDESTRIAN_NONE, device=vehicle_p.device), n_ped)
+        vehicle_part = torch.where(is_vehicle[:, None], vehicle_p, vehicle_none)
+        pedestrian_part = torch.where(is_vehicle[:, None], pedestrian_none, pedestrian_p)
+        return torch.cat([vehicle_part, pedestrian_part], dim=-1)
+
+    # ------------------------------------------------------------------------------- rollout
+    def forward(
+        self,
+        batch: SceneBatch,
+        h: Tensor,
+        goal: Tensor,
+        cv_step: Tensor,
+        frame: AgentFrame,
+        scale: float,
+        num_samples: int,
+        oracle: Tensor | None,
+    ) -> DecoderOutput:
+        """Unroll over T_fut steps for N = K·A agent nodes at once.
+
+        ``h`` [N, state] initial states, ``goal`` [N, 2] and ``cv_step`` [N, 2] (the constant-velocity
+        displacement per frame) in each agent's frame and model units, ``frame`` the frames of the N nodes.
+        """
+        n = h.shape[0]
+        candidates = self.candidate_edges(batch, num_samples)
+        is_vehicle = (batch.agent_type == schema.VEHICLE).repeat(num_samples)
+        oracle = oracle.repeat(num_samples, 1) if oracle is not None else None
+        road_pos = batch.road_pos / scale
+        road_nodes = self.road_node_embedding.expand(road_pos.shape[0], -1)
+        origin = frame.origin / scale
+        pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
+        vel = cv_step  # the observed velocity before the first step
+        zeros_road = torch.zeros_like(road_pos)
+        velocities, vehicle_logits, pedestrian_logits = [], [], []
+        for k in range(batch.t_fut):
+            node_pos = torch.cat([origin + frame.rotate_to_world(pos), road_pos])
+            node_vel = torch.cat([frame.rotate_to_world(vel), zeros_road])
+            edges = candidates.index
+            if self.graph_per_step and edges.shape[1]:
+                send, recv = edges
+                near = (node_pos[send] - node_pos[recv]).norm(dim=-1) * scale <= candidates.radius
+                edges = edges[:, near]
+            edge_attr = self.edge_features(node_pos, node_vel, edges, frame)
+            h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
+            if self.use_intention:
+                veh, ped = self.intention_logits(h, is_vehicle)
+                intention = self.intention_input(is_vehicle, veh, ped, oracle[:, k] if oracle is not None else None)
+                vehicle_logits.append(veh)
+                pedestrian_logits.append(ped)
+            else:
+                intention = h.new_zeros(n, NUM_INTENT_INPUTS)
+            vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
+            if self.residual_velocity:
+                vel = vel + cv_step
+            pos = pos + vel
+            gru_in = [vel, pos]
+            if self.goal_in_decoder_input:
+                gru_in.append(goal - pos)
+            if self.intention_in_state:
+                gru_in.append(intention)  # neighbours read it at the next step's message passing
+            h = self.rnn_future(torch.cat(gru_in, dim=-1), h)
+            velocities.append(vel)
+        stack = lambda xs: torch.stack(xs, dim=1) if xs else None
+        return DecoderOutput(stack(velocities), stack(vehicle_logits), stack(pedestrian_logits))
 
 
 class LokiModel(ForecastModel):
@@ -132,22 +327,37 @@ class LokiModel(ForecastModel):
         lambda_traj: float = 200.0,
         alpha_kl: float = 1.0,
         alpha_goal: float = 1.0,
+        alpha_mode: float = 0.0,
         sigma_single: float = 0.0,
         sigma_multi: float = 1.1,
         position_scale: float = 1.0,
+        agent_frame: bool = True,
+        frame_min_speed: float = 1.0,
+        residual_velocity: bool = True,
+        goal_relative_to_cv: bool = True,
+        cv_k_vehicle: int = 1,
+        cv_k_pedestrian: int = 5,
+        graph_per_step: bool = True,
+        goal_in_decoder_input: bool = True,
+        intention_in_state: bool = True,
+        intent_weight_power: float = 1.0,
+        agent_radius: float = 20.0,
+        road_radius: float = 35.0,
     ) -> None:
         super().__init__()
         if oracle_intention_hz is not None and (not use_intention or oracle_intention_hz <= 0):
             raise ValueError(
                 f"oracle_intention_hz={oracle_intention_hz} needs use_intention=true and a positive rate"
             )
-        self.use_intention = use_intention
-        self.use_scene_graph = use_scene_graph
         self.oracle_intention_hz = oracle_intention_hz
         self.lambda_gpn, self.lambda_intent, self.lambda_traj = lambda_gpn, lambda_intent, lambda_traj
-        self.alpha_kl, self.alpha_goal = alpha_kl, alpha_goal
+        self.alpha_kl, self.alpha_goal, self.alpha_mode = alpha_kl, alpha_goal, alpha_mode
         self.sigma_single, self.sigma_multi = sigma_single, sigma_multi
         self.position_scale = position_scale
+        self.agent_frame, self.frame_min_speed = agent_frame, frame_min_speed
+        self.goal_relative_to_cv = goal_relative_to_cv
+        self.intent_weight_power = intent_weight_power
+        self.constant_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian)
 
         # Observation encoder: GRU(21 -> 64).
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS, encoder_hidden)
@@ -158,13 +368,12 @@ class LokiModel(ForecastModel):
             state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes
         )
         # Scene graph + prediction module.
-        self.edge_attr = mlp(edge_attr_sizes)
-        self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
-        self.transformer_conv = TransformerConv(state, state, heads=1, edge_dim=edge_attr_sizes[-1])
-        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes)
-        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes)
-        self.trajectory_predictor = mlp(trajectory_sizes)
-        self.rnn_future = nn.GRUCell(6, state)
+        self.decoder = SceneGraphDecoder(
+            state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes,
+            use_intention=use_intention, use_scene_graph=use_scene_graph, graph_per_step=graph_per_step,
+            goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
+            residual_velocity=residual_velocity, agent_radius=agent_radius, road_radius=road_radius,
+        )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
         self.register_buffer(
@@ -173,6 +382,23 @@ class LokiModel(ForecastModel):
         self.register_buffer(
             "pedestrian_intent_weight", self._uniform_weights(schema.NUM_PEDESTRIAN_INTENTS, schema.PEDESTRIAN_NONE)
         )
+
+    # The ablation switches live on the decoder; the model exposes them (tests and configs flip them).
+    @property
+    def use_intention(self) -> bool:
+        return self.decoder.use_intention
+
+    @use_intention.setter
+    def use_intention(self, value: bool) -> None:
+        self.decoder.use_intention = value
+
+    @property
+    def use_scene_graph(self) -> bool:
+        return self.decoder.use_scene_graph
+
+    @use_scene_graph.setter
+    def use_scene_graph(self, value: bool) -> None:
+        self.decoder.use_scene_graph = value
 
     # ------------------------------------------------------------------------------ construction
     @staticmethod
@@ -210,22 +436,27 @@ class LokiModel(ForecastModel):
                         f"{s.scenario}@{s.anchor_frame}: intention labels outside [0, {num}): {np.unique(labels)}"
                     )
                 counts += np.bincount(labels, minlength=num)
-            buffer.copy_(torch.as_tensor(inverse_frequency_weights(counts, [none]), dtype=buffer.dtype))
+            weights = inverse_frequency_weights(counts, [none], self.intent_weight_power)
+            buffer.copy_(torch.as_tensor(weights, dtype=buffer.dtype))
             log.info("LOKI intention weights (%s): counts %s -> weights %s", schema.AGENT_TYPES[agent_type],
                      counts.tolist(), [round(w, 3) for w in buffer.tolist()])
 
-    # ---------------------------------------------------------------------------- encoder / goals
-    def encode_observation(self, batch: SceneBatch) -> Tensor:
+    # ------------------------------------------------------------------------- frames / encoder
+    def frames(self, batch: SceneBatch) -> tuple[AgentFrame, Tensor]:
+        """Each agent's frame and its constant-velocity displacement per frame in it (model units)."""
+        velocity = self.constant_velocity.velocity(batch)  # [A, 2] world m/s
+        if self.agent_frame:
+            frame = AgentFrame.from_motion(batch.last_obs_pos, velocity, batch.last_heading, self.frame_min_speed)
+        else:
+            ones = torch.ones_like(batch.last_obs_pos[:, 0])
+            frame = AgentFrame(batch.last_obs_pos, ones, torch.zeros_like(ones))
+        cv_step = frame.rotate_to_local(velocity * batch.dt) / self.position_scale
+        return frame, cv_step
+
+    def encode_observation(self, batch: SceneBatch, frame: AgentFrame | None = None) -> Tensor:
         """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped."""
-        for name, codes, num in (
-            ("obs_vehicle_action", batch.obs_vehicle_action, schema.NUM_VEHICLE_INTENTS),
-            ("obs_pedestrian_action", batch.obs_pedestrian_action, schema.NUM_PEDESTRIAN_INTENTS),
-        ):
-            if codes.numel() and (codes.min() < 0 or codes.max() >= num):
-                raise ValueError(
-                    f"SceneBatch.{name} must hold class indices in [0, {num}), got {codes.unique().tolist()}"
-                )
-        relative = (batch.obs_pos - batch.last_obs_pos[:, None]) / self.position_scale
+        frame = frame if frame is not None else self.frames(batch)[0]
+        relative = frame.rotate_to_local(batch.obs_pos - batch.last_obs_pos[:, None]) / self.position_scale
         actions = torch.cat(
             [
                 F.one_hot(batch.obs_vehicle_action, schema.NUM_VEHICLE_INTENTS),
@@ -241,15 +472,22 @@ class LokiModel(ForecastModel):
             h = torch.where(batch.obs_valid[:, t, None], self.encoder_past(inputs[:, t], h), h)
         return h
 
-    def ground_truth_goal(self, batch: SceneBatch) -> Tensor:
-        """G_i: the endpoint relative to the last observed position, model units [A, 2]."""
-        return (batch.fut_pos[:, -1] - batch.last_obs_pos) / self.position_scale
+    def ground_truth_goal(self, batch: SceneBatch, frame: AgentFrame | None = None,
+                          cv_step: Tensor | None = None) -> Tensor:
+        """The CVAE's target: the endpoint in the agent's frame, model units, minus the
+        constant-velocity endpoint when ``goal_relative_to_cv`` [A, 2]."""
+        if frame is None or cv_step is None:
+            frame, cv_step = self.frames(batch)
+        goal = frame.rotate_to_local(batch.fut_pos[:, -1] - batch.last_obs_pos) / self.position_scale
+        return goal - self._cv_goal(cv_step, batch.t_fut)
+
+    def _cv_goal(self, cv_step: Tensor, t_fut: int) -> Tensor:
+        return cv_step * t_fut if self.goal_relative_to_cv else torch.zeros_like(cv_step)
 
     def truncation_sigma(self, num_samples: int) -> float:
         """The truncation trick: N(0, 0) for a single shot, N(0, 1.1) for multimodal sampling."""
         return self.sigma_single if num_samples == 1 else self.sigma_multi
 
-    # ------------------------------------------------------------------------------------ decoder
     def _oracle_labels(self, batch: SceneBatch) -> Tensor | None:
         if self.oracle_intention_hz is None:
             return None
@@ -259,107 +497,47 @@ class LokiModel(ForecastModel):
             raise ValueError(f"oracle_intention_hz={self.oracle_intention_hz} exceeds the data rate {native_hz:g} Hz")
         return oracle_intentions(batch.fut_intent, batch.agent_type, stride)
 
-    def _intention_input(
-        self, is_vehicle: Tensor, vehicle_logits: Tensor, pedestrian_logits: Tensor, oracle: Tensor | None
-    ) -> Tensor:
-        """ι (13): own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
-        n_veh, n_ped = schema.NUM_VEHICLE_INTENTS, schema.NUM_PEDESTRIAN_INTENTS
-        vehicle_p, pedestrian_p = vehicle_logits.softmax(-1), pedestrian_logits.softmax(-1)
-        one_hot = lambda index, num: F.one_hot(index, num).to(vehicle_p)
-        if oracle is not None:  # labels are in the agent's own vocabulary; clamping only touches the unused part
-            known = (oracle != schema.IGNORE_INTENT)[:, None]
-            label = oracle.clamp(min=0)
-            vehicle_p = torch.where(known, one_hot(label.clamp(max=n_veh - 1), n_veh), vehicle_p)
-            pedestrian_p = torch.where(known, one_hot(label.clamp(max=n_ped - 1), n_ped), pedestrian_p)
-        vehicle_none = one_hot(torch.tensor(schema.VEHICLE_NONE, device=vehicle_p.device), n_veh)
-        pedestrian_none = one_hot(torch.tensor(schema.PEDESTRIAN_NONE, device=vehicle_p.device), n_ped)
-        vehicle_part = torch.where(is_vehicle[:, None], vehicle_p, vehicle_none)
-        pedestrian_part = torch.where(is_vehicle[:, None], pedestrian_none, pedestrian_p)
-        return torch.cat([vehicle_part, pedestrian_part], dim=-1)
-
-    def _graph(self, batch: SceneBatch, num_samples: int) -> tuple[Tensor, Tensor]:
-        """Edges of K stacked copies of the batch graph over nodes [K·A agents, R roads] (sender, receiver)."""
-        a = batch.num_agents
-        offsets = torch.arange(num_samples, device=batch.obs_pos.device) * a
-        aa = (batch.edge_index_aa[:, None] + offsets[None, :, None]).reshape(2, -1)
-        ra_send = batch.edge_index_ra[0].repeat(num_samples) + num_samples * a
-        ra_recv = (batch.edge_index_ra[1][None] + offsets[:, None]).reshape(-1)
-        if not self.use_scene_graph:
-            aa, ra_send, ra_recv = aa[:, :0], ra_send[:0], ra_recv[:0]
-        return aa, torch.stack([ra_send, ra_recv])
-
-    def _edge_features(self, pos: Tensor, vel: Tensor, road_pos: Tensor, aa: Tensor, ra: Tensor) -> Tensor:
-        """Edge attributes from current world positions/velocities (model units): MLP(Δp, v_j, v_i, v_j - v_i)."""
-        node_pos = torch.cat([pos, road_pos])
-        node_vel = torch.cat([vel, torch.zeros_like(road_pos)])
-        edges = torch.cat([aa, ra], dim=1)
-        send, recv = edges
-        v_j, v_i = node_vel[send], node_vel[recv]
-        raw = torch.cat([node_pos[send] - node_pos[recv], v_j, v_i, v_j - v_i], dim=-1)
-        return self.edge_attr(raw)
-
-    def decode(
-        self, batch: SceneBatch, h: Tensor, goal: Tensor, num_samples: int, oracle: Tensor | None
+    def decode_goals(
+        self, batch: SceneBatch, context: Tensor, goals: Tensor, frame: AgentFrame, cv_step: Tensor
     ) -> DecoderOutput:
-        """Unroll the scene graph + prediction module over T_fut steps for N = K·A agent nodes at once.
-
-        ``h`` [N, 80] initial states, ``goal`` [N, 2] goals relative to the last observed position.
-        """
-        scale = self.position_scale
-        aa, ra = self._graph(batch, num_samples)
-        edge_index = torch.cat([aa, ra], dim=1)
-        is_vehicle = (batch.agent_type == schema.VEHICLE).repeat(num_samples)
-        oracle = oracle.repeat(num_samples, 1) if oracle is not None else None
-        origin = (batch.last_obs_pos / scale).repeat(num_samples, 1)  # world position of each node's frame
-        road_pos = batch.road_pos / scale
-        road_nodes = self.road_node_embedding.expand(road_pos.shape[0], -1)
-        pos = torch.zeros_like(origin)  # relative to the last observed position
-        vel = (batch.obs_vel[:, -1] * batch.dt / scale).repeat(num_samples, 1)
-        velocities, vehicle_logits, pedestrian_logits = [], [], []
-        for k in range(batch.t_fut):
-            edge_attr = self._edge_features(origin + pos, vel, road_pos, aa, ra)
-            h = self.transformer_conv(torch.cat([h, road_nodes]), edge_index, edge_attr)[: h.shape[0]]
-            if self.use_intention:
-                veh, ped = self.vehicle_intention_predictor(h), self.pedestrian_intention_predictor(h)
-                intention = self._intention_input(is_vehicle, veh, ped, oracle[:, k] if oracle is not None else None)
-                vehicle_logits.append(veh)
-                pedestrian_logits.append(ped)
-            else:
-                intention = h.new_zeros(h.shape[0], NUM_INTENT_INPUTS)
-            vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
-            pos = pos + vel
-            h = self.rnn_future(torch.cat([vel, pos, goal - pos], dim=-1), h)
-            velocities.append(vel)
-        stack = lambda xs: torch.stack(xs, dim=1) if xs else None
-        return DecoderOutput(stack(velocities), stack(vehicle_logits), stack(pedestrian_logits))
+        """Decode K goals per agent ([K, A, 2], the CVAE's units) at once: h⁰ = [c, E_d(G)], K graph copies."""
+        k, a = goals.shape[0], batch.num_agents
+        h0 = torch.cat([context.expand(k, -1, -1), self.goal_proposal.encode_destination(goals)], dim=-1)
+        goals = goals + self._cv_goal(cv_step, batch.t_fut)
+        return self.decoder(batch, h0.reshape(k * a, -1), goals.reshape(k * a, 2), cv_step.repeat(k, 1),
+                            frame.repeat(k), self.position_scale, k, self._oracle_labels(batch))
 
     # ---------------------------------------------------------------------------------- interface
     def loss(self, batch: SceneBatch) -> dict[str, Tensor]:
         """λ1 (α1 KL + α2 ||Ĝ - G||²) + λ2 L_int + λ3 ||V - V̂||₂, on ``has_loss`` agents' valid futures."""
-        context = self.encode_observation(batch)
-        goal = self.ground_truth_goal(batch)
+        frame, cv_step = self.frames(batch)
+        context = self.encode_observation(batch, frame)
+        goal = self.ground_truth_goal(batch, frame, cv_step)
         has_goal = batch.fut_valid[:, -1]
         cvae = self.goal_proposal(context, goal)
         gpn_mask = batch.has_loss & has_goal
         gpn_kl = _masked_mean(GoalCVAE.kl_divergence(cvae.mu, cvae.logvar), gpn_mask)
         gpn_goal = _masked_mean((cvae.goal - goal).pow(2).sum(-1), gpn_mask)
 
-        # Training conditions on the ground-truth goal; agents without one follow the CVAE's mode.
-        mode_goal = self.goal_proposal.sample(context, 1, sigma=0.0)[0].detach()
-        decoder_goal = torch.where(has_goal[:, None], goal, mode_goal)
-        h0 = torch.cat([context, self.goal_proposal.encode_destination(decoder_goal)], dim=-1)
-        out = self.decode(batch, h0, decoder_goal, 1, self._oracle_labels(batch))
+        # The z = 0 goal, the N = 1 forecast's, trained towards G with weight alpha_mode.
+        mode_goal = self.goal_proposal.sample(context, 1, sigma=0.0)[0]
+        gpn_mode = _masked_mean((mode_goal - goal).pow(2).sum(-1), gpn_mask)
 
-        path = torch.cat([batch.last_obs_pos[:, None], batch.fut_pos], dim=1) / self.position_scale
-        true_vel = path[:, 1:] - path[:, :-1]
+        # Training conditions on the ground-truth goal; agents without one follow the CVAE's mode.
+        decoder_goal = torch.where(has_goal[:, None], goal, mode_goal.detach())
+        out = self.decode_goals(batch, context, decoder_goal[None], frame, cv_step)
+
+        path = torch.cat([batch.last_obs_pos[:, None], batch.fut_pos], dim=1)
+        true_vel = frame.rotate_to_local(path[:, 1:] - path[:, :-1]) / self.position_scale
         prev_valid = torch.cat([torch.ones_like(batch.fut_valid[:, :1]), batch.fut_valid[:, :-1]], dim=1)
         vel_mask = batch.has_loss[:, None] & batch.fut_valid & prev_valid
         traj = _masked_mean((out.velocity - true_vel).norm(dim=-1), vel_mask)
 
         intent = self.intention_loss(batch, out) if self.use_intention else traj.new_zeros(())
-        gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal
+        gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal + self.alpha_mode * gpn_mode
         total = self.lambda_gpn * gpn + self.lambda_intent * intent + self.lambda_traj * traj
-        return {"gpn_kl": gpn_kl, "gpn_goal": gpn_goal, "intent": intent, "traj": traj, "total": total}
+        return {"gpn_kl": gpn_kl, "gpn_goal": gpn_goal, "gpn_mode": gpn_mode, "intent": intent, "traj": traj,
+                "total": total}
 
     def intention_loss(self, batch: SceneBatch, out: DecoderOutput) -> Tensor:
         """Σ over agent types of the inverse-frequency weighted mean cross-entropy over (agent, step)."""
@@ -387,14 +565,14 @@ class LokiModel(ForecastModel):
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
         k, a = num_samples, batch.num_agents
-        context = self.encode_observation(batch)
+        frame, cv_step = self.frames(batch)
+        context = self.encode_observation(batch, frame)
         goals = self.goal_proposal.sample(context, k, self.truncation_sigma(k))  # [K, A, 2]
-        h0 = torch.cat([context.expand(k, -1, -1), self.goal_proposal.encode_destination(goals)], dim=-1)
-        out = self.decode(batch, h0.reshape(k * a, -1), goals.reshape(k * a, 2), k, self._oracle_labels(batch))
-        offsets = out.velocity.cumsum(dim=1).reshape(k, a, batch.t_fut, 2) * self.position_scale
+        out = self.decode_goals(batch, context, goals, frame, cv_step)
+        offsets = frame.repeat(k).rotate_to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None
         return Forecast(
-            traj=batch.last_obs_pos[None, :, None] + offsets,
+            traj=batch.last_obs_pos[None, :, None] + offsets * self.position_scale,
             vehicle_intent_logits=unstack(out.vehicle_logits),
             pedestrian_intent_logits=unstack(out.pedestrian_logits),
         )
