@@ -370,7 +370,7 @@ def write_table(name: str, out_dir: Path, numeric: pd.DataFrame, render: Callabl
     if isinstance(markdown.columns, pd.MultiIndex):  # "Ours + IC ADE": one header row in Markdown
         markdown.columns = [" ".join(str(part) for part in col if str(part)) for col in markdown.columns]
     note_text = "".join(f"\n- {note}" for note in notes)
-    paths[1].write_text(f"{caption}\n\n{markdown.to_markdown()}\n{note_text}{chr(10) if notes else ''}")
+    paths[1].write_text(f"{caption}\n\n{markdown.to_markdown(disable_numparse=True)}\n{note_text}{chr(10) if notes else ''}")
     tex = render(r" $\pm$ ")
     tex = tex.map(lambda v: tex_escape(v) if isinstance(v, str) else v)
     tex.index = tex.index.map(lambda i: tuple(tex_escape(str(p)) for p in i) if isinstance(i, tuple) else tex_escape(str(i)))
