@@ -3,6 +3,7 @@
 defaults:
   - data: synth
   - model: loki
+  - optimizer: adam  # conf/optimizer/: adam | sgd, placed at system.optimizer, values from system.*
   - trainer: default
   - logger: tensorboard
   - callbacks: default
@@ -34,11 +35,8 @@ optimized_metric: val/N20/minADE/all
 system:  # loki_exp.system.ForecastSystem (the model is passed in by the entry point)
   lr: 1.0e-4  # paper supplement §C: Adam, 1e-4, batch 32 scenes
   weight_decay: 0.0
-  optimizer:  # called once per model.optimizer_groups() entry
-    _target_: torch.optim.Adam
-    _partial_: true
-    lr: ${system.lr}
-    weight_decay: ${system.weight_decay}
+  momentum: 0.0  # read by optimizer=sgd
+  # optimizer: from the `optimizer` group (conf/optimizer/), called once per model.optimizer_groups() entry
   scheduler: null  # e.g. {_target_: torch.optim.lr_scheduler.StepLR, _partial_: true, step_size: 10}
   scheduler_monitor: ${optimized_metric}
   num_samples: [1, 20]  # N of the paper's Tables 2 and 3

@@ -3,12 +3,9 @@
 # a graph node, scenes never interact). Optimiser of the official train.sh; epochs from trainer.
 defaults:
   - override /model: stgcnn
+  - override /optimizer: sgd
 
 experiment_name: stgcnn
 system:
-  optimizer:
-    _target_: torch.optim.SGD
-    _partial_: true
-    lr: 0.01
-    weight_decay: 0.0
+  lr: 0.01  # SGD (optimizer=sgd), no momentum
   protocol: per_agent  # the STGCNN protocol

@@ -7,6 +7,7 @@
 defaults:
   - override /data: ethucy
   - override /model: stgcnn
+  - override /optimizer: sgd
 
 experiment_name: stgcnn_ethucy
 data:
@@ -14,11 +15,7 @@ data:
 model:
   faithful: true  # reproduce the published numbers' code path
 system:
-  optimizer:
-    _target_: torch.optim.SGD
-    _partial_: true
-    lr: 0.01
-    weight_decay: 0.0
+  lr: 0.01  # SGD (optimizer=sgd), no momentum
   scheduler:
     _target_: torch.optim.lr_scheduler.StepLR
     _partial_: true

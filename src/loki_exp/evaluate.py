@@ -4,7 +4,9 @@ The run's own composed config (``RUN_DIR/.hydra/config.yaml``, with ``hydra.yaml
 ``${hydra:...}`` values) rebuilds the data module, model and system exactly as trained; the best
 checkpoint (or ``--ckpt last`` / a path) is tested, the summary table printed, and the test keys of
 ``RUN_DIR/metrics.json`` updated (or written to ``--out``). The test is seeded, so the numbers equal
-those the run wrote at the end of its fit.
+those the run wrote at the end of its fit. A checkpoint of another model or shape fails before
+anything is scored, naming the model it holds and the one the run's config builds; checkpoints are
+loaded with ``weights_only`` (no arbitrary objects are unpickled).
 
 ``--set KEY=VALUE`` changes the config before the rebuild (test-time settings such as PECNet's
 truncation ``model.sigma_sample`` or ``system.num_samples``; the weights still come from the
@@ -30,7 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from loki_exp.callbacks import MetricsJsonWriter, summary_table
-from loki_exp.pipeline import build_run
+from loki_exp.pipeline import build_run, check_checkpoint
 
 
 
@@ -108,6 +110,7 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
     out = out or default_output(run_dir, stage, overrides)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False)
+    check_checkpoint(checkpoint, run.system, cfg, f"the config of {run_dir}")  # before any data is scored
     writers = [cb for cb in run.callbacks if isinstance(cb, MetricsJsonWriter)]
     if not writers:
         raise ValueError(f"{run_dir}: the run's callbacks have no MetricsJsonWriter; nothing would be written")
@@ -118,10 +121,12 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
     writer.extra.update(evaluated_checkpoint=str(checkpoint), evaluated_stage=stage,
                         evaluation_overrides=list(overrides))
     if stage == "test":
-        run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False)
+        run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
+                         weights_only=True)
     else:
         L.seed_everything(int(cfg.seed), workers=True)  # as the test reseeds: a repeatable draw
-        run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False)
+        run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
+                             weights_only=True)
         writer.write(run.trainer, run.system)
         Console().print(summary_table(run.system.results["val"], stage="val"))
     return json.loads(out.read_text())
