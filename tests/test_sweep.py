@@ -127,3 +127,13 @@ def test_smoke_sweep_killed_after_its_first_job_resumes_without_rerunning_it(tmp
     figure = tmp_path / "qualitative.png"
     assert qualitative_main([str(second), "--out", str(figure), "--scenes", "2"]) == 0
     assert figure.stat().st_size > 10_000
+
+
+def test_parallel_jobs_through_joblib_fail_and_resume_the_same_way(tmp_path: Path) -> None:
+    parallel = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
+    failed = run_app(tmp_path, *parallel, SWEEP_APP_FAIL="2")
+    assert failed.returncode != 0 and "x=2: RuntimeError: job x=2 failed on purpose" in failed.stderr
+    assert sorted(launched(tmp_path)) == ["1", "2", "3"]
+    resumed = run_app(tmp_path, *parallel, "hydra.sweeper.resume=true")
+    assert resumed.returncode == 0, resumed.stderr
+    assert sorted(launched(tmp_path)) == ["1", "2", "2", "3"]

@@ -49,9 +49,13 @@ def annotation_frequency_figure(freq: pd.DataFrame, path: Path) -> Path:
     for ax, n in zip(axes[0], settings):
         for category, rows in freq[freq["N"] == n].groupby("category", sort=False):
             rows = rows.sort_values("hz", ascending=False)
+            if rows["mean"].isna().all():  # no target of this category in the test split
+                continue
             note = seeds_note(int(rows["n"].min()), int(rows["expected"].max()))
-            ax.errorbar(rows["hz"], rows["mean"], yerr=rows["std"].fillna(0), marker="o", capsize=3,
+            colour = f"C{list(CATEGORY_LABELS).index(category)}"  # the same colour per category in every run
+            ax.errorbar(rows["hz"], rows["mean"], yerr=rows["std"].fillna(0), marker="o", capsize=3, color=colour,
                         label=CATEGORY_LABELS[category] + note)
+        ax.set_xticks(sorted(freq["hz"].unique()), [f"{hz:g}" for hz in sorted(freq["hz"].unique())])
         ax.invert_xaxis()  # 5 Hz (every frame) on the left, as annotation gets sparser to the right
         ax.set_xlabel("annotation frequency of the oracle intentions [Hz]")
         ax.set_ylabel("ADE [m]" if n == 1 else f"minADE (N = {n}) [m]")
