@@ -125,3 +125,25 @@ def test_failed_read_leaves_no_cache(tmp_path: Path) -> None:
     with pytest.raises(DataFormatError, match="odom_0010.txt:1: 3 values"):
         LokiSource(root, WindowConfig(), cache_dir).load("train")
     assert not list(cache_dir.glob("*.pkl"))  # only the lock file, no entry
+
+
+@pytest.mark.parametrize("name", ["../elsewhere", "sub/entry", ".hidden", ""])
+def test_entry_names_cannot_leave_the_cache_folder(tmp_path: Path, name: str) -> None:
+    with pytest.raises(ValueError, match="expected a plain file name inside the cache folder"):
+        cached({"k": 1}, Builder(1), tmp_path / "cache", name=name)
+    assert not (tmp_path / "elsewhere.pkl").exists()
+
+
+def test_a_symlinked_entry_is_not_followed_but_replaced(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """The payload is a pickle: only files of the cache folder itself are ever unpickled."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    cached({"k": 1}, Builder("planted"), outside, name="slot")  # a valid entry, but in another folder
+    cache_dir = tmp_path / "cache"
+    cache_dir.mkdir()
+    (cache_dir / "slot.pkl").symlink_to(outside / "slot.pkl")
+    with caplog.at_level(logging.WARNING):
+        assert cached({"k": 1}, Builder("own"), cache_dir, name="slot") == "own"
+    assert "is a symlink; not followed" in caplog.text
+    assert not (cache_dir / "slot.pkl").is_symlink()  # replaced by a real entry of the cache folder
+    assert cached({"k": 1}, Builder("unused"), outside, name="slot") == "planted"  # the other file untouched

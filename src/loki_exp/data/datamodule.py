@@ -98,7 +98,11 @@ class SceneDataModule(L.LightningDataModule):
             if self.limit_samples is not None:
                 samples = samples[: self.limit_samples]
             if not samples:
-                raise ValueError(f"data split {split!r} has no samples; check the data config")
+                raise ValueError(
+                    f"data split {split!r} of {type(self.source).__name__} has no samples; expected at least one "
+                    "window: more scenarios (data.source.preset), shorter windows (data.windows.obs_len, "
+                    "pred_len), larger split fractions (data.windows.val_fraction, test_fraction), or "
+                    "data.limit_samples > 0")
             self.samples[split] = samples
             targets = sum(int(s.is_target.sum()) for s in samples)
             log.info("split %s: %d windows, %d target agents", split, len(samples), targets)

@@ -26,3 +26,14 @@ class DataFormatError(ValueError):
 
     def __reduce__(self):  # keep the structured fields through pickling (multiprocessing workers)
         return (type(self), (self.path, self.line, self.found, self.expected))
+
+
+def read_utf8(path: str | Path) -> str:
+    """The text of ``path``; bytes that are not UTF-8 raise DataFormatError naming their line."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise DataFormatError(path, line, f"bytes that are not UTF-8 ({err.reason} at byte {err.start})",
+                              "UTF-8 text") from None

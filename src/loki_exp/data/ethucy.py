@@ -34,54 +34,62 @@ from loki_exp.data import schema
 from loki_exp.data.batch import SceneSample
 from loki_exp.data.cache import cached, file_fingerprints
 from loki_exp.data.datamodule import SceneDataModule
-from loki_exp.data.errors import DataFormatError
+from loki_exp.data.errors import DataFormatError, read_utf8
 
 log = logging.getLogger(__name__)
 
 ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 ETHUCY_DT = 0.4  # 2.5 Hz
 _FIELDS = ("frame", "ped", "x", "y")
+#: Metres: the five scenes span tens of metres; beyond this a value is a unit or parsing error.
+MAX_COORDINATE_M = 1e4
 
 
 def read_trajectory_file(path: Path) -> pd.DataFrame:
     """The tracks table (:data:`schema.TRACK_COLUMNS`) of one ``frame ped x y`` file.
 
     Frame and pedestrian ids are written as floats (``10.0``) and must be integral; x, y finite.
-    A (frame, ped) pair may occur once only.
+    A (frame, ped) pair may occur once only; |x|, |y| <= :data:`MAX_COORDINATE_M`.
     """
     path = Path(path)
     rows: list[tuple[int, int, float, float]] = []
     seen: dict[tuple[int, int], int] = {}
-    with path.open("r", encoding="utf-8") as handle:
-        for lineno, line in enumerate(handle, start=1):
-            parts = line.rstrip("\r\n").split("\t")
-            if len(parts) != 4:
-                raise DataFormatError(
-                    path, lineno, f"{len(parts)} tab-separated fields in {line.rstrip()!r}",
-                    "4 fields frame<TAB>ped<TAB>x<TAB>y",
-                )
-            values = []
-            for name, text in zip(_FIELDS, parts):
-                try:
-                    value = float(text)
-                except ValueError:
-                    raise DataFormatError(path, lineno, f"{name} = {text!r}", "a number") from None
-                if not math.isfinite(value):
-                    raise DataFormatError(path, lineno, f"{name} = {text!r}", "a finite number")
-                values.append(value)
-            frame, ped, x, y = values
-            if frame != int(frame) or ped != int(ped) or frame < 0:
-                raise DataFormatError(
-                    path, lineno, f"frame = {parts[0]!r}, ped = {parts[1]!r}", "non-negative integer frame and ped ids"
-                )
-            key = (int(frame), int(ped))
-            if key in seen:
-                raise DataFormatError(
-                    path, lineno, f"pedestrian {key[1]} again in frame {key[0]} (first on line {seen[key]})",
-                    "one row per pedestrian and frame",
-                )
-            seen[key] = lineno
-            rows.append((key[0], key[1], x, y))
+    lines = read_utf8(path).split("\n")  # strict: non-UTF-8 bytes are a DataFormatError with their line
+    if lines[-1] == "":
+        lines.pop()  # the final newline
+    for lineno, line in enumerate(lines, start=1):
+        parts = line.rstrip("\r\n").split("\t")
+        if len(parts) != 4:
+            raise DataFormatError(
+                path, lineno, f"{len(parts)} tab-separated fields in {line.rstrip()!r}",
+                "4 fields frame<TAB>ped<TAB>x<TAB>y",
+            )
+        values = []
+        for name, text in zip(_FIELDS, parts):
+            try:
+                value = float(text)
+            except ValueError:
+                raise DataFormatError(path, lineno, f"{name} = {text!r}", "a number") from None
+            if not math.isfinite(value):
+                raise DataFormatError(path, lineno, f"{name} = {text!r}", "a finite number")
+            values.append(value)
+        frame, ped, x, y = values
+        for name, value in (("x", x), ("y", y)):
+            if abs(value) > MAX_COORDINATE_M:
+                raise DataFormatError(path, lineno, f"{name} = {value!r} outside the physical range",
+                                      f"|{name}| <= {MAX_COORDINATE_M:g} m")
+        if frame != int(frame) or ped != int(ped) or frame < 0:
+            raise DataFormatError(
+                path, lineno, f"frame = {parts[0]!r}, ped = {parts[1]!r}", "non-negative integer frame and ped ids"
+            )
+        key = (int(frame), int(ped))
+        if key in seen:
+            raise DataFormatError(
+                path, lineno, f"pedestrian {key[1]} again in frame {key[0]} (first on line {seen[key]})",
+                "one row per pedestrian and frame",
+            )
+        seen[key] = lineno
+        rows.append((key[0], key[1], x, y))
     if not rows:
         raise DataFormatError(path, None, "an empty file", "lines frame<TAB>ped<TAB>x<TAB>y")
     raw = pd.DataFrame(rows, columns=list(_FIELDS))

@@ -26,7 +26,7 @@ import pandas as pd
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneSample
 from loki_exp.data.cache import cached, file_fingerprints
-from loki_exp.data.errors import DataFormatError
+from loki_exp.data.errors import DataFormatError, read_utf8
 from loki_exp.data.loki_format import (
     Box3D,
     Odometry,
@@ -331,25 +331,44 @@ def load_tracks(root: str | Path) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------------------- sample source
+def _line_of_name(text: str, name: str, occurrence: int = 1) -> int | None:
+    """1-based line of the ``occurrence``-th ``"name"`` in a JSON text (to point at a split entry)."""
+    pos = -1
+    for _ in range(occurrence):
+        pos = text.find(json.dumps(name), pos + 1)
+        if pos < 0:
+            return None
+    return text.count("\n", 0, pos) + 1
+
+
 def read_split_file(path: Path, scenarios: list[str]) -> dict[str, list[str]]:
     """A JSON ``{"train": [...], "val": [...], "test": [...]}`` of scenario names, checked against the root."""
+    expected = 'JSON {"train": [...], "val": [...], "test": [...]}'
+    if not path.is_file():
+        raise DataFormatError(path, None, "file is missing", f"a split file, {expected}")
+    text = read_utf8(path)
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise DataFormatError(path, getattr(err, "lineno", None), f"unreadable split file ({err})",
-                              'JSON {"train": [...], "val": [...], "test": [...]}') from None
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise DataFormatError(path, err.lineno, f"invalid JSON ({err.msg})", expected) from None
     if not isinstance(data, dict) or set(data) != set(SPLITS) or not all(isinstance(v, list) for v in data.values()):
-        raise DataFormatError(path, None, f"keys {sorted(data) if isinstance(data, dict) else data!r}",
-                              f"an object with lists under exactly {SPLITS}")
-    known, seen = set(scenarios), set()
+        found = f"keys {sorted(data)}" if isinstance(data, dict) else f"a JSON {type(data).__name__}"
+        if isinstance(data, dict) and set(data) == set(SPLITS):
+            bad = next(k for k in SPLITS if not isinstance(data[k], list))
+            found = f"{bad} = {data[bad]!r} (not a list)"
+        raise DataFormatError(path, 1, found, f"an object with lists under exactly {SPLITS}")
+    known, seen = set(scenarios), {}
     for split in SPLITS:
         for name in data[split]:
             if name not in known:
-                raise DataFormatError(path, None, f"scenario {name!r} in {split}", "scenarios of the data root")
+                raise DataFormatError(path, _line_of_name(text, str(name)), f"scenario {name!r} in {split}",
+                                      "scenarios of the data root")
             if name in seen:
-                raise DataFormatError(path, None, f"scenario {name!r} in two splits", "disjoint splits")
-            seen.add(name)
-    unused = known - seen
+                raise DataFormatError(path, _line_of_name(text, name, 2), f"scenario {name!r} in {seen[name]} and "
+                                      f"{split}" if seen[name] != split else f"scenario {name!r} twice in {split}",
+                                      "disjoint splits, each scenario once")
+            seen[name] = split
+    unused = known - set(seen)
     if unused:
         log.info("split file %s leaves %d scenarios of the root unused", path, len(unused))
     return {split: list(data[split]) for split in SPLITS}

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
 from loki_exp.data import schema
-from loki_exp.data.errors import DataFormatError
+from loki_exp.data.errors import DataFormatError, read_utf8
 
 # ------------------------------------------------------------------------------------ constants
 #: The exact first line of every label3d file (note: no space before the 14th name).
@@ -54,6 +54,12 @@ FRAME_FILE_KINDS: dict[str, str] = {"label3d": "txt", "label2d": "json", "odom":
 SUFFIX_DIGITS = 4
 SECONDS_PER_SUFFIX = 0.1  # suffix 2 = 0.2 s: annotations at 5 Hz
 SUFFIX_PER_FRAME = 2
+
+#: Physical ranges (metres). Finite is not enough: 1e308 parses, then overflows in the first
+#: subtraction. Coordinates (box centres in the ego frame, odometry in the world frame) stay within
+#: 1000 km; a box (a bus is 12 m) is at most 50 m on each side.
+MAX_COORDINATE_M = 1e6
+MAX_BOX_SIZE_M = 50.0
 
 _FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INT_RE = re.compile(r"[+-]?\d+")
@@ -194,8 +200,15 @@ def box_problem(box: Box3D) -> tuple[str, str] | None:
     for name in ("pos_x", "pos_y", "pos_z", "dim_x", "dim_y", "dim_z", "yaw"):
         if not math.isfinite(getattr(box, name)):
             return f"{name} = {getattr(box, name)!r}", f"a finite float for {name}"
-    if min(box.dim_x, box.dim_y, box.dim_z) <= 0:
-        return f"box size ({box.dim_x}, {box.dim_y}, {box.dim_z})", "positive dim_x, dim_y, dim_z"
+    for name in ("pos_x", "pos_y", "pos_z"):
+        problem = coordinate_problem(name, getattr(box, name), MAX_COORDINATE_M)
+        if problem is not None:
+            return problem
+    for name in ("dim_x", "dim_y", "dim_z"):
+        value = getattr(box, name)
+        if not 0 < value <= MAX_BOX_SIZE_M:
+            return (f"{name} = {value!r} (box size {box.dim_x}, {box.dim_y}, {box.dim_z}) outside the physical range",
+                    f"{name} in (0, {MAX_BOX_SIZE_M:g}] m")
     if box.vehicle_state not in VEHICLE_STATE_VALUES:
         return f"unknown vehicle_state {box.vehicle_state!r}", f"one of {VEHICLE_STATE_VALUES}"
     if box.intended_actions not in PEDESTRIAN_ACTION_VALUES:
@@ -204,6 +217,13 @@ def box_problem(box: Box3D) -> tuple[str, str] | None:
         return f"potential_destination {box.potential_destination!r}", "None or a destination id"
     if len(box.lane_flags) != NUM_LANE_FLAGS or any(f not in LANE_FLAG_VALUES for f in box.lane_flags):
         return f"lane flags {box.lane_flags!r}", f"{NUM_LANE_FLAGS} flags from {LANE_FLAG_VALUES}"
+    return None
+
+
+def coordinate_problem(name: str, value: float, limit: float) -> tuple[str, str] | None:
+    """(what is wrong, what was expected) for a coordinate beyond +-``limit`` metres, or None."""
+    if abs(value) > limit:
+        return f"{name} = {value!r} outside the physical range", f"|{name}| <= {limit:g} m"
     return None
 
 
@@ -234,10 +254,7 @@ def write_label3d(path: str | Path, boxes: Iterable[Box3D]) -> None:
 def _read_text(path: Path) -> str:
     if not path.is_file():
         raise DataFormatError(path, None, "file is missing", "a readable file")
-    try:
-        return path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise DataFormatError(path, None, f"bytes that are not UTF-8 ({err.reason})", "UTF-8 text") from None
+    return read_utf8(path)
 
 
 def parse_label3d(path: str | Path) -> list[tuple[int, Box3D]]:
@@ -305,7 +322,12 @@ def parse_odom(path: str | Path) -> Odometry:
     values = lines[0].rstrip("\r").split(",")
     if len(values) != len(ODOM_FIELDS):
         raise DataFormatError(path, 1, f"{len(values)} values", expected)
-    return Odometry(*(_parse_float(v.strip(), path, 1, name) for v, name in zip(values, ODOM_FIELDS)))
+    odom = Odometry(*(_parse_float(v.strip(), path, 1, name) for v, name in zip(values, ODOM_FIELDS)))
+    for name in ("x", "y", "z"):
+        problem = coordinate_problem(name, getattr(odom, name), MAX_COORDINATE_M)
+        if problem is not None:
+            raise DataFormatError(path, 1, *problem)
+    return odom
 
 
 # -------------------------------------------------------------------------------------- label2d
@@ -395,8 +417,12 @@ def parse_label2d(path: str | Path) -> list[tuple[int | None, Object2D]]:
         missing = [k for k in schema.LABEL2D_KEYS if k not in tree]
         extra = [k for k in tree if k not in schema.LABEL2D_KEYS]
         found = f"class keys {list(tree)} (missing {missing}, unknown {extra})"
-        raise DataFormatError(path, _line_of(text, f'"{extra[0]}"') if extra else None, found,
-                              f"exactly the 12 keys {list(schema.LABEL2D_KEYS)} in this order")
+        if not missing and not extra:  # the 12 keys, out of order: point at the first misplaced one
+            first = next(k for k, want in zip(tree, schema.LABEL2D_KEYS) if k != want)
+            found, line = f"class key {first!r} out of order in {list(tree)}", _line_of(text, f'"{first}"')
+        else:
+            line = _line_of(text, f'"{extra[0]}"') if extra else None
+        raise DataFormatError(path, line, found, f"exactly the 12 keys {list(schema.LABEL2D_KEYS)} in this order")
     out: list[tuple[int | None, Object2D]] = []
     for class_name, records in tree.items():
         if not isinstance(records, dict):

@@ -53,12 +53,20 @@ class WindowConfig:
     moving_min_distance: float = 1.0  # metres; below this a vehicle target is static
 
     def __post_init__(self) -> None:
-        if min(self.obs_len, self.pred_len, self.stride) < 1 or self.intent_horizon < 0:
-            raise ValueError(f"window lengths, stride must be >= 1 and intent_horizon >= 0: {self}")
-        if not (0 <= self.val_fraction and 0 <= self.test_fraction and self.val_fraction + self.test_fraction < 1):
-            raise ValueError(f"val_fraction + test_fraction must lie in [0, 1): {self}")
+        """Out-of-range settings fail here, naming the ``data.windows`` key and its range."""
+        for name in ("obs_len", "pred_len", "stride"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"data.windows.{name} = {getattr(self, name)}; expected an integer >= 1")
+        if self.intent_horizon < 0:
+            raise ValueError(f"data.windows.intent_horizon = {self.intent_horizon}; expected an integer >= 0")
+        for name in ("val_fraction", "test_fraction"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"data.windows.{name} = {getattr(self, name)}; expected a fraction in [0, 1)")
+        if self.val_fraction + self.test_fraction >= 1:
+            raise ValueError(f"data.windows.val_fraction + test_fraction = {self.val_fraction + self.test_fraction}; "
+                             "expected a sum below 1 (the rest is the training split)")
         if self.rare_oversample < 1:
-            raise ValueError(f"rare_oversample must be >= 1: {self}")
+            raise ValueError(f"data.windows.rare_oversample = {self.rare_oversample}; expected a weight >= 1")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> "WindowConfig":
