@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 from dataclasses import asdict, dataclass, field
@@ -136,11 +135,6 @@ def describe_error(error: BaseException) -> str:
     """One line for a job's exception (type and message, first line)."""
     text = str(error).strip().splitlines()
     return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
-
-
-def json_number(value: Any) -> Any:
-    """Floats made strict-JSON safe (NaN becomes None) for identities read from configs."""
-    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

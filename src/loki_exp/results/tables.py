@@ -18,7 +18,6 @@ Metric keys a run does not have (older runs) read as absent, never as an error.
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,8 +29,6 @@ import pandas as pd
 from loki_exp.data import schema
 from loki_exp.results.collect import complete
 from loki_exp.results.published import ETHUCY_SPLITS, PUBLISHED_ETHUCY
-
-log = logging.getLogger(__name__)
 
 CATEGORY_LABELS: dict[str, str] = {
     "pedestrian": "Pedestrians", "vehicle": "Vehicles", "lane_change": "Lane Change", "turn": "Turn", "all": "All"}
