@@ -31,7 +31,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from loki_exp.data import schema  # noqa: E402
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample  # noqa: E402
 from loki_exp.evaluate import find_checkpoint, load_run_config  # noqa: E402
-from loki_exp.pipeline import Run, build_run  # noqa: E402
+from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint  # noqa: E402
 from loki_exp.viz import plot_scene  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -101,7 +101,8 @@ def load_trained(run_dir: Path, which: str) -> Run:
     checkpoint = find_checkpoint(run_dir, which)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False)
-    payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    check_checkpoint(checkpoint, run.system, cfg, f"the run folder {run_dir}")  # a clear error for foreign weights
+    payload = load_checkpoint(checkpoint)
     run.system.on_load_checkpoint(payload)
     run.system.load_state_dict(payload["state_dict"], strict=True)
     run.system.eval()
