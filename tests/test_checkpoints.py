@@ -76,3 +76,13 @@ def test_checkpoints_are_loaded_weights_only(runs: dict[str, Path], tmp_path: Pa
     assert evaluate_main([str(runs["tiny"]), "--ckpt", str(tampered), "--out", str(tmp_path / "m.json")]) == 2
     assert f"checkpoint {tampered} cannot be loaded as plain weights" in capsys.readouterr().err
     assert not marker.exists()
+
+
+def test_last_checkpoint_follows_every_epoch_not_only_improving_ones(tmp_path: Path) -> None:
+    """ckpt_path=last must resume from the latest epoch: with lr 0 no epoch after the first improves
+    the monitored metric, and Lightning's own save_last would have kept epoch 0's last.ckpt."""
+    run_in_process(SEARCHPATH, "+experiment=tiny_a", "trainer.max_epochs=3", "system.lr=0.0", "logger=none",
+                   f"hydra.run.dir={tmp_path}")
+    last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert (last["epoch"], last["global_step"]) == (2, 12)  # 3 epochs of 4 batches
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["best-epoch000.ckpt", "last.ckpt"]

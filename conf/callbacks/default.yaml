@@ -1,5 +1,5 @@
 # The cross-cutting work of every run (loki_exp.callbacks and Lightning's own).
-model_checkpoint:  # best on validation minADE (N = 20) and the last one, for resume
+model_checkpoint:  # best on validation minADE (N = 20); first, so it is trainer.checkpoint_callback
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
   filename: best-epoch{epoch:03d}
@@ -7,7 +7,14 @@ model_checkpoint:  # best on validation minADE (N = 20) and the last one, for re
   monitor: ${optimized_metric}
   mode: min
   save_top_k: 1
-  save_last: true
+  save_last: false  # Lightning 2.6 refreshes save_last's last.ckpt only in epochs that improve the best
+last_checkpoint:  # checkpoints/last.ckpt after every validation (every epoch by default): ckpt_path=last
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: last
+  monitor: null
+  save_top_k: 1
+  enable_version_counter: false
 progress_bar:
   _target_: lightning.pytorch.callbacks.TQDMProgressBar
   refresh_rate: 10
