@@ -135,3 +135,32 @@ def test_two_processes_on_an_empty_cache_generate_the_tiny_preset_once(tmp_path:
     assert "waiting for another process building the SUMO preset" in logs
     results = [out.strip().splitlines()[-1] for out, _ in outputs]
     assert results[0] == results[1] and int(results[0].split()[1]) > 0
+
+
+def _generate_cli(out: Path, log: Path, index: int) -> None:
+    """``generate`` into one --out folder from two processes: one writes, the other finds it full."""
+    import loki_exp.data.sumo.generate as gen
+
+    def fake_network(preset_name: str, seed: int, network: int, folder: str):
+        with log.open("a") as handle:
+            handle.write(f"network {os.getpid()}\n")
+        (Path(folder) / f"scenario_{network:03d}").mkdir()
+        time.sleep(0.3)
+        return gen.NetworkReport(network, "fake", 1, 1, {}, 0.0)
+
+    gen.generate_network = fake_network
+    try:
+        gen.generate("tiny", out, 0)
+    except FileExistsError as err:
+        with log.open("a") as handle:
+            handle.write(f"refused {err}\n")
+
+
+def test_two_generators_into_one_folder_do_not_mix(tmp_path: Path) -> None:
+    log = tmp_path / "events.log"
+    assert _in_two_processes(_generate_cli, tmp_path / "out", log) == [0, 0]
+    lines = log.read_text().splitlines()
+    writers = {line.split()[1] for line in lines if line.startswith("network")}
+    assert len(writers) == 1 and sum(line.startswith("refused") for line in lines) == 1
+    assert "is not empty; the generator writes into a new folder" in log.read_text()
+    assert (tmp_path / "out" / MANIFEST).is_file()

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from loki_exp.data.cache import interprocess_lock
 from loki_exp.data.sumo.demand import ALL_TYPES, write_demand
 from loki_exp.data.sumo.labels import pedestrian_actions, vehicle_lane_flags, vehicle_states
 from loki_exp.data.sumo.markers import pedestrian_destinations
@@ -188,13 +189,22 @@ def generate_network(preset_name: str, seed: int, index: int, out: str) -> Netwo
 
 
 def generate(preset_name: str, out: Path, seed: int, jobs: int = 1) -> list[NetworkReport]:
-    """Write the whole preset into ``out`` (created; must not exist or be empty)."""
+    """Write the whole preset into ``out`` (created; must not exist or be empty).
+
+    The emptiness check and the writing hold an inter-process lock (``.<out name>.lock`` beside
+    ``out``): of two processes given the same folder, the second waits and then finds it not empty.
+    """
     preset = get_preset(preset_name)
     out = Path(out)
+    with interprocess_lock(out.parent / f".{out.name}.lock", f"the SUMO preset {out}"):
+        return _generate_into(preset_name, preset.networks, out, seed, jobs)
+
+
+def _generate_into(preset_name: str, networks: int, out: Path, seed: int, jobs: int) -> list[NetworkReport]:
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} is not empty; the generator writes into a new folder")
     out.mkdir(parents=True, exist_ok=True)
-    args = [(preset_name, seed, i, str(out)) for i in range(preset.networks)]
+    args = [(preset_name, seed, i, str(out)) for i in range(networks)]
     if jobs > 1:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
             reports = list(pool.map(generate_network, *zip(*args)))
