@@ -172,7 +172,7 @@ def _short(target: str | None) -> str:
 def check_checkpoint(path: str | Path, system: ForecastSystem, cfg: DictConfig, where: str) -> None:
     """Fail clearly unless the checkpoint at ``path`` holds the model ``cfg`` builds (class, shapes).
 
-    ``where`` names the config's origin in the message (a run folder, "the command line").
+    ``where`` names the config in the message ("the run's config", "the config of RUN_DIR").
     """
     checkpoint = load_checkpoint(path)
     record = checkpoint.get(IDENTITY_KEY) or {}
@@ -210,7 +210,6 @@ def check_run_settings(cfg: DictConfig) -> None:
     if not cfg.get("train", True) and cfg.get("test", True) and cfg.get("ckpt_path") is None:
         raise ValueError("train=false needs ckpt_path= (the checkpoint to test); expected ckpt_path=PATH "
                          "or ckpt_path=last")
-    check_schedule(cfg)
 
 
 def resolve_checkpoint(ckpt_path: str | None, trainer: L.Trainer) -> Path | None:
