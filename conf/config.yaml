@@ -21,10 +21,16 @@ seed: 42
 # Training length. Experiments and sweeps set `epochs`, never trainer.max_epochs: debug presets set
 # trainer.max_epochs and must win over an experiment, which Hydra applies after them.
 epochs: 20
+# Validation (N = 1 and N = 20: the checkpoint choice) every `val_every` epochs; keep `epochs` a multiple.
+val_every: 1
 # Experiments that define `schedules:` (the ETH/UCY baselines) take their epochs (and what else the
 # schedule changes) from `schedules.<schedule>`: `paper` = the published schedule, `cpu` = what one
 # core of a 2-core machine allows in under an hour per split (docs/baselines_ethucy.md).
 schedule: paper
+# torch intra-op threads of a run (null: torch's default, one per core). One is the default: the
+# models' tensors are small, so a second thread adds more synchronisation than it saves on this
+# project's 2-core machine, and sweeps run two jobs side by side (launcher=joblib).
+threads: 1
 train: true
 test: true
 ckpt_path: null  # resume: a checkpoint path, or "last" to continue this run folder's last.ckpt

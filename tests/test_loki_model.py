@@ -52,7 +52,7 @@ def test_overfits_one_batch_far_below_constant_velocity():
     reference = ade(constant_velocity(batch), batch)
     assert reference > 1.0  # the scenes turn: constant velocity is a real, beatable reference
     assert ade(predict(net, batch), batch) < 0.5 * reference  # N = 1: the CVAE's mode goal (measured ~0.4x)
-    assert set(losses) == {"gpn_kl", "gpn_goal", "intent", "traj", "total"}
+    assert set(losses) == {"gpn_kl", "gpn_goal", "gpn_mode", "intent", "traj", "total"}
 
     # The decoder follows its goal: a goal moved by 5 m moves the predicted endpoint with it.
     with torch.no_grad():
@@ -62,17 +62,21 @@ def test_overfits_one_batch_far_below_constant_velocity():
         for shift in (0.0, 5.0):  # in each agent's frame, as the decoder's velocities
             ends.append(net.decode_goals(batch, context, (goal + shift)[None], frame, cv_step).velocity.sum(dim=1))
         along = ((ends[1] - ends[0]) @ torch.tensor([1.0, 1.0]) / math.sqrt(2)).mean()
-        assert along > 0.4 * 5 * math.sqrt(2)
+        # measured 0.28 of the shift (0.4 before the decoder became a residual on constant velocity,
+        # whose goal is relative to the constant-velocity endpoint); untrained it is ~0
+        assert along > 0.2 * 5 * math.sqrt(2)
     # and the 20 sampled goals give 20 different futures
     spread = predict(net, batch, 20)[:, :, -1].std(dim=0).norm(dim=-1)  # [A] metres
     assert spread.min() > 0.05
 
 
 def test_total_is_the_weighted_sum_of_the_terms():
-    net = model(lambda_gpn=1.0, lambda_intent=100.0, lambda_traj=200.0, alpha_kl=1.0, alpha_goal=1.0).train()
+    net = model(lambda_gpn=2.0, lambda_intent=100.0, lambda_traj=200.0, alpha_kl=1.0, alpha_goal=1.0,
+                alpha_mode=0.5).train()
     torch.manual_seed(3)
     terms = net.loss(make_batch(seed=1))
-    expected = terms["gpn_kl"] + terms["gpn_goal"] + 100 * terms["intent"] + 200 * terms["traj"]
+    gpn = terms["gpn_kl"] + terms["gpn_goal"] + 0.5 * terms["gpn_mode"]
+    expected = 2 * gpn + 100 * terms["intent"] + 200 * terms["traj"]
     assert torch.allclose(terms["total"], expected)
     assert all(torch.isfinite(v) for v in terms.values()) and terms["intent"] > 0
 
@@ -249,7 +253,7 @@ def test_inverse_frequency_weights_from_training_samples():
     other = make_scene(rng, num_agents=3, t_fut=4)
     other.fut_intent[:] = 5
     other.has_loss[:] = False  # never counted
-    net = LokiModel()
+    net = LokiModel(intent_weight_power=1.0)  # the paper's inverse frequency
     net.fit_data_statistics([scene, other])
     # vehicles: Moving 3, Stopped 3, Turn left 1 -> 7 / (3 * n_c); pedestrians: Moving 2, Crossing 1 -> 3 / (2 * n_c)
     vehicle = torch.zeros(8)
@@ -260,6 +264,9 @@ def test_inverse_frequency_weights_from_training_samples():
     assert torch.allclose(net.pedestrian_intent_weight, pedestrian)
     assert "vehicle_intent_weight" in net.state_dict()  # checkpoints carry the statistics
     assert inverse_frequency_weights(np.array([2, 0, 6]), ignored=[2]).tolist() == [1.0, 0.0, 0.0]
+    tempered = LokiModel(intent_weight_power=0.5)
+    tempered.fit_data_statistics([scene, other])
+    assert torch.allclose(tempered.vehicle_intent_weight, vehicle.sqrt())
 
 
 def test_oracle_labels_are_held_between_annotated_frames():

@@ -18,9 +18,12 @@ lambda_intent: 100.0  # lambda_2
 lambda_traj: 200.0  # lambda_3
 alpha_kl: 1.0  # alpha_1
 alpha_goal: 1.0  # alpha_2
+alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
+goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 1.1  # z ~ N(0, 1.1) for N > 1
-position_scale: 1.0  # metres per model unit (inputs, goals, velocities)
+vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
+pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
 # Choices where the paper is silent (loki_exp.models.loki docstring gives the measured effect of each):
 agent_frame: true  # inputs, goals and velocities in each agent's frame (x along its heading)
 frame_min_speed: 1.0  # m/s: slower agents take their box heading instead of their motion
@@ -32,6 +35,7 @@ cv_k_pedestrian: 5  # (pedestrians)
 graph_per_step: true  # rebuild the radius graph at every future step from the predicted positions
 goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
 intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
-intent_weight_power: 1.0  # 1 = the paper's inverse-frequency intention weights; < 1 tempers them
+intention_persistence: true  # intention logits += W one-hot(last observed action), W = I at init
+intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges

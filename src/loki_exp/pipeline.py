@@ -237,6 +237,8 @@ def train(cfg: DictConfig) -> float | None:
     what Hydra sweepers minimise.
     """
     check_run_settings(cfg)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg)
     trainer = run.trainer

@@ -17,43 +17,57 @@ from torch import Tensor
 
 @dataclass
 class AgentFrame:
-    """Per-agent frames: origin [A, 2] (world metres) and heading as cos/sin [A]."""
+    """Per-agent frames: origin [A, 2] (world metres), heading as cos/sin [A], and the unit [A]
+    (metres per model unit: the agent type's typical motion, so that a pedestrian's 0.3 m per
+    frame weighs in the loss and the inputs as much as a car's 2 m)."""
 
     origin: Tensor
     cos: Tensor
     sin: Tensor
+    scale: Tensor
 
     @classmethod
-    def from_motion(cls, origin: Tensor, velocity: Tensor, box_heading: Tensor, min_speed: float) -> "AgentFrame":
+    def from_motion(
+        cls, origin: Tensor, velocity: Tensor, box_heading: Tensor, min_speed: float, scale: Tensor
+    ) -> "AgentFrame":
         """x axis along ``velocity`` where the agent moves at ``min_speed`` m/s or more; else along
         its box heading where known (a stopped car still faces its lane); else the world x axis."""
         motion = torch.atan2(velocity[:, 1], velocity[:, 0])
         heading = torch.where(torch.isfinite(box_heading), box_heading, torch.zeros_like(box_heading))
         heading = torch.where(velocity.norm(dim=-1) >= min_speed, motion, heading)
-        return cls(origin=origin, cos=heading.cos(), sin=heading.sin())
+        return cls(origin=origin, cos=heading.cos(), sin=heading.sin(), scale=scale)
 
     def repeat(self, k: int) -> "AgentFrame":
         """The frames of K stacked copies of the agents ([K·A])."""
-        return AgentFrame(self.origin.repeat(k, 1), self.cos.repeat(k), self.sin.repeat(k))
+        return AgentFrame(self.origin.repeat(k, 1), self.cos.repeat(k), self.sin.repeat(k), self.scale.repeat(k))
+
+    def to_local(self, vec: Tensor) -> Tensor:
+        """World metres [A, ..., 2] -> the agents' axes and units."""
+        return self.rotate_to_local(vec) / self._broadcast(vec, self.scale)[..., None]
+
+    def to_world(self, vec: Tensor) -> Tensor:
+        """Agent axes and units [A, ..., 2] -> world-axis metres (no translation)."""
+        return self.rotate_to_world(vec) * self._broadcast(vec, self.scale)[..., None]
 
     def rotate_to_local(self, vec: Tensor) -> Tensor:
         """World-axis vectors [A, ..., 2] -> the agents' axes (no translation)."""
-        c, s = self._broadcast(vec)
+        c, s = self._broadcast(vec, self.cos), self._broadcast(vec, self.sin)
         x, y = vec[..., 0], vec[..., 1]
         return torch.stack([c * x + s * y, -s * x + c * y], dim=-1)
 
-    def rotate_to_local_at(self, vec: Tensor, index: Tensor) -> Tensor:
-        """Vectors [E, 2] into the axes of agent ``index`` [E] each (edge features, receiver's frame)."""
+    def to_local_at(self, vec: Tensor, index: Tensor) -> Tensor:
+        """World metres [E, 2] into the axes and units of agent ``index`` [E] each (the receiver's)."""
         c, s = self.cos[index], self.sin[index]
         x, y = vec[:, 0], vec[:, 1]
-        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1)
+        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1) / self.scale[index, None]
 
     def rotate_to_world(self, vec: Tensor) -> Tensor:
         """Agent-axis vectors [A, ..., 2] -> world axes (no translation)."""
-        c, s = self._broadcast(vec)
+        c, s = self._broadcast(vec, self.cos), self._broadcast(vec, self.sin)
         x, y = vec[..., 0], vec[..., 1]
         return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
 
-    def _broadcast(self, vec: Tensor) -> tuple[Tensor, Tensor]:
-        shape = (-1,) + (1,) * (vec.dim() - 2)
-        return self.cos.reshape(shape), self.sin.reshape(shape)
+    @staticmethod
+    def _broadcast(vec: Tensor, per_agent: Tensor) -> Tensor:
+        """[A] -> [A, 1, ..., 1] against one coordinate ``vec[..., i]`` of ``vec`` [A, ..., 2]."""
+        return per_agent.reshape((-1,) + (1,) * (vec.dim() - 2))

@@ -161,10 +161,16 @@ class SceneGraphDecoder(nn.Module):
         goal_in_decoder_input: bool,
         intention_in_state: bool,
         residual_velocity: bool,
+        intention_persistence: bool,
         agent_radius: float,
         road_radius: float,
     ) -> None:
         super().__init__()
+        self.intention_persistence = intention_persistence
+        # Persistence prior of each head: logits += W · one-hot(last observed action), W = I at init
+        # (the intentions' counterpart of the constant-velocity residual).
+        self.vehicle_persistence = nn.Parameter(torch.eye(schema.NUM_VEHICLE_INTENTS))
+        self.pedestrian_persistence = nn.Parameter(torch.eye(schema.NUM_PEDESTRIAN_INTENTS))
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
@@ -207,22 +213,28 @@ class SceneGraphDecoder(nn.Module):
         return CandidateEdges(torch.stack([send_k.reshape(-1), recv_k.reshape(-1)]), radius.repeat(k))
 
     def edge_features(self, pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
-        """MLP(Δp, v_j, v_i, v_j − v_i) with every vector in the receiving agent's frame (model units)."""
+        """MLP(Δp, v_j, v_i, v_j − v_i) from world metres, every vector in the receiver's frame and units."""
         send, recv = edges
-        local = lambda vec: frame.rotate_to_local_at(vec, recv)
+        local = lambda vec: frame.to_local_at(vec, recv)
         v_j, v_i = vel[send], vel[recv]
         raw = torch.cat([local(pos[send] - pos[recv]), local(v_j), local(v_i), local(v_j - v_i)], dim=-1)
         return self.edge_attr(raw)
 
     # ---------------------------------------------------------------------------- intentions
-    def intention_logits(self, h: Tensor, is_vehicle: Tensor) -> tuple[Tensor, Tensor]:
+    def intention_logits(self, h: Tensor, is_vehicle: Tensor, last_action: Tensor) -> tuple[Tensor, Tensor]:
         """Each agent's own-type head only (the other type's logits are never read: they are the
-        constant :data:`UNTRAINED_LOGIT`); untrained classes (None, Cut in) get it too."""
+        constant :data:`UNTRAINED_LOGIT`); untrained classes (None, Cut in) get it too.
+        ``last_action`` [N]: the last known observed action (own vocabulary), for the persistence prior."""
         veh = h.new_full((h.shape[0], schema.NUM_VEHICLE_INTENTS), UNTRAINED_LOGIT)
         ped = h.new_full((h.shape[0], schema.NUM_PEDESTRIAN_INTENTS), UNTRAINED_LOGIT)
         rows_v, rows_p = is_vehicle.nonzero().squeeze(1), (~is_vehicle).nonzero().squeeze(1)
-        veh = veh.index_put((rows_v,), self.vehicle_intention_predictor(h[rows_v]))
-        ped = ped.index_put((rows_p,), self.pedestrian_intention_predictor(h[rows_p]))
+        logits_v = self.vehicle_intention_predictor(h[rows_v])
+        logits_p = self.pedestrian_intention_predictor(h[rows_p])
+        if self.intention_persistence:
+            logits_v = logits_v + self.vehicle_persistence[last_action[rows_v]]
+            logits_p = logits_p + self.pedestrian_persistence[last_action[rows_p]]
+        veh = veh.index_put((rows_v,), logits_v)
+        ped = ped.index_put((rows_p,), logits_p)
         veh = veh.masked_fill(~self.vehicle_trainable, UNTRAINED_LOGIT)
         ped = ped.masked_fill(~self.pedestrian_trainable, UNTRAINED_LOGIT)
         return veh, ped
@@ -254,7 +266,6 @@ class SceneGraphDecoder(nn.Module):
         goal: Tensor,
         cv_step: Tensor,
         frame: AgentFrame,
-        scale: float,
         num_samples: int,
         oracle: Tensor | None,
     ) -> DecoderOutput:
@@ -266,26 +277,30 @@ class SceneGraphDecoder(nn.Module):
         n = h.shape[0]
         candidates = self.candidate_edges(batch, num_samples)
         is_vehicle = (batch.agent_type == schema.VEHICLE).repeat(num_samples)
+        last_action = torch.where(
+            batch.agent_type == schema.VEHICLE,
+            ConstantVelocity.persisted_action(batch.obs_vehicle_action, schema.VEHICLE_NONE),
+            ConstantVelocity.persisted_action(batch.obs_pedestrian_action, schema.PEDESTRIAN_NONE),
+        ).repeat(num_samples)
         oracle = oracle.repeat(num_samples, 1) if oracle is not None else None
-        road_pos = batch.road_pos / scale
+        road_pos = batch.road_pos
         road_nodes = self.road_node_embedding.expand(road_pos.shape[0], -1)
-        origin = frame.origin / scale
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
         vel = cv_step  # the observed velocity before the first step
         zeros_road = torch.zeros_like(road_pos)
         velocities, vehicle_logits, pedestrian_logits = [], [], []
         for k in range(batch.t_fut):
-            node_pos = torch.cat([origin + frame.rotate_to_world(pos), road_pos])
-            node_vel = torch.cat([frame.rotate_to_world(vel), zeros_road])
+            node_pos = torch.cat([frame.origin + frame.to_world(pos), road_pos])  # world metres
+            node_vel = torch.cat([frame.to_world(vel), zeros_road])  # metres per frame
             edges = candidates.index
             if self.graph_per_step and edges.shape[1]:
                 send, recv = edges
-                near = (node_pos[send] - node_pos[recv]).norm(dim=-1) * scale <= candidates.radius
+                near = (node_pos[send] - node_pos[recv]).norm(dim=-1) <= candidates.radius
                 edges = edges[:, near]
             edge_attr = self.edge_features(node_pos, node_vel, edges, frame)
             h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
             if self.use_intention:
-                veh, ped = self.intention_logits(h, is_vehicle)
+                veh, ped = self.intention_logits(h, is_vehicle, last_action)
                 intention = self.intention_input(is_vehicle, veh, ped, oracle[:, k] if oracle is not None else None)
                 vehicle_logits.append(veh)
                 pedestrian_logits.append(ped)
@@ -327,10 +342,12 @@ class LokiModel(ForecastModel):
         lambda_traj: float = 200.0,
         alpha_kl: float = 1.0,
         alpha_goal: float = 1.0,
-        alpha_mode: float = 0.0,
+        alpha_mode: float = 1.0,
+        goal_teacher_forcing: float = 1.0,
         sigma_single: float = 0.0,
         sigma_multi: float = 1.1,
-        position_scale: float = 1.0,
+        vehicle_scale: float = 1.0,
+        pedestrian_scale: float = 0.25,
         agent_frame: bool = True,
         frame_min_speed: float = 1.0,
         residual_velocity: bool = True,
@@ -340,7 +357,8 @@ class LokiModel(ForecastModel):
         graph_per_step: bool = True,
         goal_in_decoder_input: bool = True,
         intention_in_state: bool = True,
-        intent_weight_power: float = 1.0,
+        intention_persistence: bool = True,
+        intent_weight_power: float = 0.5,
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
     ) -> None:
@@ -352,8 +370,9 @@ class LokiModel(ForecastModel):
         self.oracle_intention_hz = oracle_intention_hz
         self.lambda_gpn, self.lambda_intent, self.lambda_traj = lambda_gpn, lambda_intent, lambda_traj
         self.alpha_kl, self.alpha_goal, self.alpha_mode = alpha_kl, alpha_goal, alpha_mode
+        self.goal_teacher_forcing = goal_teacher_forcing
         self.sigma_single, self.sigma_multi = sigma_single, sigma_multi
-        self.position_scale = position_scale
+        self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.agent_frame, self.frame_min_speed = agent_frame, frame_min_speed
         self.goal_relative_to_cv = goal_relative_to_cv
         self.intent_weight_power = intent_weight_power
@@ -372,7 +391,8 @@ class LokiModel(ForecastModel):
             state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes,
             use_intention=use_intention, use_scene_graph=use_scene_graph, graph_per_step=graph_per_step,
             goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
-            residual_velocity=residual_velocity, agent_radius=agent_radius, road_radius=road_radius,
+            residual_velocity=residual_velocity, intention_persistence=intention_persistence,
+            agent_radius=agent_radius, road_radius=road_radius,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
@@ -445,18 +465,20 @@ class LokiModel(ForecastModel):
     def frames(self, batch: SceneBatch) -> tuple[AgentFrame, Tensor]:
         """Each agent's frame and its constant-velocity displacement per frame in it (model units)."""
         velocity = self.constant_velocity.velocity(batch)  # [A, 2] world m/s
+        scale = torch.where(batch.agent_type == schema.VEHICLE, self.vehicle_scale, self.pedestrian_scale)
+        scale = scale.to(velocity.dtype)
         if self.agent_frame:
-            frame = AgentFrame.from_motion(batch.last_obs_pos, velocity, batch.last_heading, self.frame_min_speed)
+            frame = AgentFrame.from_motion(batch.last_obs_pos, velocity, batch.last_heading, self.frame_min_speed, scale)
         else:
-            ones = torch.ones_like(batch.last_obs_pos[:, 0])
-            frame = AgentFrame(batch.last_obs_pos, ones, torch.zeros_like(ones))
-        cv_step = frame.rotate_to_local(velocity * batch.dt) / self.position_scale
+            ones = torch.ones_like(scale)
+            frame = AgentFrame(batch.last_obs_pos, ones, torch.zeros_like(ones), scale)
+        cv_step = frame.to_local(velocity * batch.dt)
         return frame, cv_step
 
     def encode_observation(self, batch: SceneBatch, frame: AgentFrame | None = None) -> Tensor:
         """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped."""
         frame = frame if frame is not None else self.frames(batch)[0]
-        relative = frame.rotate_to_local(batch.obs_pos - batch.last_obs_pos[:, None]) / self.position_scale
+        relative = frame.to_local(batch.obs_pos - batch.last_obs_pos[:, None])
         actions = torch.cat(
             [
                 F.one_hot(batch.obs_vehicle_action, schema.NUM_VEHICLE_INTENTS),
@@ -478,7 +500,7 @@ class LokiModel(ForecastModel):
         constant-velocity endpoint when ``goal_relative_to_cv`` [A, 2]."""
         if frame is None or cv_step is None:
             frame, cv_step = self.frames(batch)
-        goal = frame.rotate_to_local(batch.fut_pos[:, -1] - batch.last_obs_pos) / self.position_scale
+        goal = frame.to_local(batch.fut_pos[:, -1] - batch.last_obs_pos)
         return goal - self._cv_goal(cv_step, batch.t_fut)
 
     def _cv_goal(self, cv_step: Tensor, t_fut: int) -> Tensor:
@@ -505,7 +527,7 @@ class LokiModel(ForecastModel):
         h0 = torch.cat([context.expand(k, -1, -1), self.goal_proposal.encode_destination(goals)], dim=-1)
         goals = goals + self._cv_goal(cv_step, batch.t_fut)
         return self.decoder(batch, h0.reshape(k * a, -1), goals.reshape(k * a, 2), cv_step.repeat(k, 1),
-                            frame.repeat(k), self.position_scale, k, self._oracle_labels(batch))
+                            frame.repeat(k), k, self._oracle_labels(batch))
 
     # ---------------------------------------------------------------------------------- interface
     def loss(self, batch: SceneBatch) -> dict[str, Tensor]:
@@ -523,12 +545,17 @@ class LokiModel(ForecastModel):
         mode_goal = self.goal_proposal.sample(context, 1, sigma=0.0)[0]
         gpn_mode = _masked_mean((mode_goal - goal).pow(2).sum(-1), gpn_mask)
 
-        # Training conditions on the ground-truth goal; agents without one follow the CVAE's mode.
-        decoder_goal = torch.where(has_goal[:, None], goal, mode_goal.detach())
+        # Training conditions on the ground-truth goal (the paper), for a random fraction
+        # ``goal_teacher_forcing`` of the agents; the others, and agents without a ground-truth
+        # endpoint, follow the CVAE's z = 0 goal, the one they will follow at N = 1.
+        forced = has_goal
+        if self.goal_teacher_forcing < 1.0:
+            forced = forced & (torch.rand(has_goal.shape, device=goal.device) < self.goal_teacher_forcing)
+        decoder_goal = torch.where(forced[:, None], goal, mode_goal.detach())
         out = self.decode_goals(batch, context, decoder_goal[None], frame, cv_step)
 
         path = torch.cat([batch.last_obs_pos[:, None], batch.fut_pos], dim=1)
-        true_vel = frame.rotate_to_local(path[:, 1:] - path[:, :-1]) / self.position_scale
+        true_vel = frame.to_local(path[:, 1:] - path[:, :-1])
         prev_valid = torch.cat([torch.ones_like(batch.fut_valid[:, :1]), batch.fut_valid[:, :-1]], dim=1)
         vel_mask = batch.has_loss[:, None] & batch.fut_valid & prev_valid
         traj = _masked_mean((out.velocity - true_vel).norm(dim=-1), vel_mask)
@@ -569,10 +596,10 @@ class LokiModel(ForecastModel):
         context = self.encode_observation(batch, frame)
         goals = self.goal_proposal.sample(context, k, self.truncation_sigma(k))  # [K, A, 2]
         out = self.decode_goals(batch, context, goals, frame, cv_step)
-        offsets = frame.repeat(k).rotate_to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
+        offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None
         return Forecast(
-            traj=batch.last_obs_pos[None, :, None] + offsets * self.position_scale,
+            traj=batch.last_obs_pos[None, :, None] + offsets,
             vehicle_intent_logits=unstack(out.vehicle_logits),
             pedestrian_intent_logits=unstack(out.pedestrian_logits),
         )
