@@ -88,3 +88,19 @@ def test_every_model_config_runs_one_smoke_batch_on_its_own(model: str, tmp_path
     if model == "sgan":
         captured = capsys.readouterr()
         assert "trainer.gradient_clip_val=1.0 is not used" in captured.out + captured.err
+
+
+@pytest.mark.parametrize(("epochs", "every", "expected"), [(25, 5, None), (1, 5, 1), (12, 8, 4), (10, 1, None)])
+def test_the_last_epoch_always_validates(epochs, every, expected):
+    """A recipe validating every 5 epochs, shortened by a debug preset or a sweep, still validates
+    at its last epoch (the best checkpoint must exist and see the end of training)."""
+    from omegaconf import OmegaConf
+
+    from loki_exp.models.cv import ConstantVelocity
+    from loki_exp.pipeline import trainer_settings_for
+
+    cfg = OmegaConf.create({"max_epochs": epochs, "check_val_every_n_epoch": every})
+    settings = trainer_settings_for(ConstantVelocity(), cfg)
+    assert settings.get("check_val_every_n_epoch") == expected
+    chosen = expected or every
+    assert epochs % chosen == 0

@@ -35,7 +35,7 @@ cv_k_pedestrian: 5  # (pedestrians)
 graph_per_step: true  # rebuild the radius graph at every future step from the predicted positions
 goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
 intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
-intention_persistence: true  # intention logits += W one-hot(last observed action), W = I at init
+intention_persistence: 4.0  # intention logits += W one-hot(last observed action), W = 4 I at init (0: off)
 intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges

@@ -8,6 +8,7 @@ training entry point and the evaluation of a finished run cannot drift apart.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,13 +125,20 @@ def build_system(cfg: DictConfig, model: ForecastModel) -> ForecastSystem:
 
 
 def trainer_settings_for(model: ForecastModel, trainer_cfg: DictConfig) -> dict[str, Any]:
-    """Trainer arguments the model decides: a model that steps itself (manual optimisation, e.g.
-    S-GAN) clips inside its step, and Lightning rejects ``gradient_clip_val`` for it."""
+    """Trainer arguments the run decides: a model that steps itself (manual optimisation, e.g.
+    S-GAN) clips inside its step, and Lightning rejects ``gradient_clip_val`` for it; and the last
+    epoch always validates (the checkpoint choice must see the end of training)."""
+    settings: dict[str, Any] = {}
     if model.manual_optimization and trainer_cfg.get("gradient_clip_val"):
         log.warning("%s optimises itself (manual optimisation) and clips inside its own step: "
                     "trainer.gradient_clip_val=%s is not used", type(model).__name__, trainer_cfg.gradient_clip_val)
-        return {"gradient_clip_val": None}
-    return {}
+        settings["gradient_clip_val"] = None
+    every, epochs = trainer_cfg.get("check_val_every_n_epoch"), trainer_cfg.get("max_epochs")
+    if every and epochs and epochs > 0 and epochs % every:
+        settings["check_val_every_n_epoch"] = math.gcd(epochs, every)
+        log.info("validating every %d epochs instead of %d, so that the last of %d epochs validates",
+                 settings["check_val_every_n_epoch"], every, epochs)
+    return settings
 
 
 def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:

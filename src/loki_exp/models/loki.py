@@ -17,12 +17,42 @@ Per agent i (all scenes of a batch in one graph, K goal samples stacked as K cop
      entrance/exit nodes:  h̃_i = W1 h_i + Σ_j α_ij (W2 x_j + W6 e_ij);
    * intentions  P(I_i^k) = softmax(MLP_veh(h̃_i)) (80→256→128→8) or softmax(MLP_ped(h̃_i)) (80→256→128→5);
    * velocity    V̂_i^k = MLP_traj([h̃_i, ι_i^k]) (93 → 80 → 40 → 2), p_i^{k+1} = p_i^k + V̂_i^k;
-   * GRUCell update h_i^{k+1} = GRU([V̂_i^k, p_i^{k+1}, G_i − p_i^{k+1}], h̃_i) (hidden 80).
+   * GRUCell update h_i^{k+1} = GRU([V̂_i^k, p_i^{k+1}, G_i − p_i^{k+1}, ι_i^k], h̃_i) (hidden 80).
 
 Loss: L = λ1 L_GPN + λ2 L_int + λ3 L_traj with L_GPN = α1 KL + α2 ||Ĝ − G||², L_int the
 inverse-frequency weighted cross-entropy, L_traj = ||V − V̂||₂ (λ = 1, 100, 200; α = 1, 1).
 
-Choices where the paper is silent (each one a config switch or documented here):
+Choices where the paper is silent (each one a config switch or documented here). Measured on
+the embedded benchmark (``small`` preset, validation split, 10 epochs of Adam 1e-3 one-cycle,
+seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; issue 9):
+
+* **Agent frames** (``agent_frame``, :class:`AgentFrame`): history, goal, velocities and edge
+  features are expressed in each agent's frame (origin its last observed position, x along its
+  motion, or its box heading below ``frame_min_speed``). In world coordinates the model stayed
+  behind constant velocity (the previous default: 5.73 / 1.50 m on test after 20 epochs at 1e-4).
+* **Residual on constant velocity** (``residual_velocity``, ``goal_relative_to_cv``): the trajectory
+  head predicts a correction to the constant-velocity step (velocity averaged over the last
+  ``cv_k_*`` frames, the :class:`ConstantVelocity` reference), and the CVAE models the endpoint
+  minus the constant-velocity endpoint, so an untrained decoder already starts from the reference.
+  With both and agent frames, 10 epochs gave 3.53 / 0.63 m.
+* **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): a pedestrian's
+  step is ~8x shorter than a car's; in one unit its errors hardly counted in the loss, and even with
+  its ground-truth goal the decoder was no better than constant velocity for pedestrians
+  (0.50 vs 0.49 m). Per-type units: 0.53 m with the sampled goal, 0.40 m with the true one.
+* **The N = 1 goal** (``alpha_mode``, beyond the paper's L_GPN): ||D(c, z = 0) − G||² is added to
+  L_GPN, so the truncation trick's z = 0 goal is trained as the conditional mean. Decoding the
+  ground-truth goal gives 1.67 m on vehicles, the z = 0 goal 3.53 m: the goal, not the decoder,
+  limits N = 1; with the term 3.48 m (its endpoint error 7.0 m against constant velocity's 8.2 m).
+* **Goal teacher forcing** (``goal_teacher_forcing``, paper: 1): the paper decodes the ground-truth
+  goal in training. Decoding the z = 0 goal for half of the agents gave a better N = 1 (3.00 vs
+  3.19 m on vehicles) but a worse N = 20 (2.40 vs 2.23 m minADE): the default follows the paper.
+* **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
+  lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
+  (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
+* **Persistence prior** (``intention_persistence``, the gain g): each head's logits get
+  W · one-hot(last observed action), W = g · I at init: intentions change rarely, so the head
+  learns the changes. With g = 1 Adam could not grow W within the run (steps of ~lr): 69.5 % on
+  test vehicles against persistence's 75.9 %.
 
 * **Road nodes**: their only information is where they are, and that reaches the receiving agent
   through the edge attribute Δp (and the road's zero velocity); so every road node carries the same
@@ -33,19 +63,24 @@ Choices where the paper is silent (each one a config switch or documented here):
 * **Intention timing**: step k predicts ``fut_intent[:, k]`` (the action q frames after future frame
   k) and conditions the velocity to future frame k on it; the paper's "intent at m conditions
   m + 1" would need the intent at the last observed frame, which is not a future label.
-* **GRU input**: the predicted velocity, the new position and what remains to the goal, G − p
-  (per agent, normalised; 6 inputs; the table lists only the 80-d state). Fig. 3 conditions the
-  decoder on the goal; with the goal only in h⁰ the decoder learnt to ignore it (measured: moving
-  the goal by (5, 5) m moved the overfit model's endpoints by ~0), so the goal stays in view.
-* **Velocity**: V is the displacement per frame in units of ``position_scale`` metres, so ETH/UCY
-  (0.4 s) and LOKI (0.2 s) share the scale of the outputs.
+* **GRU input** (``goal_in_decoder_input``, ``intention_in_state``): the predicted velocity, the new
+  position and, a documented deviation, what remains to the goal, G − p; and the intention ι^k, so
+  that neighbours read it through the next step's message passing (the paper shares intentions by
+  message passing). With the goal only in h⁰ (the paper's table) the decoder learnt to ignore it:
+  N = 1 improved (2.98 m on vehicles) but N = 20 collapsed onto it (2.93 m minADE against 2.51 m).
+* **Graph per step** (``graph_per_step``): the radius graph is rebuilt at every future step from the
+  predicted positions, vectorised over the batch (all same-scene pairs as candidates, kept within
+  ``agent_radius`` / ``road_radius``); ``false`` keeps the last observed frame's edges.
+* **Untrained classes**: ``None`` and ``Cut in`` are never trained (weight 0, no loss on cut-in
+  samples); their logits are fixed at :data:`UNTRAINED_LOGIT`, so they are never predicted nor
+  fed to the trajectory head. Each agent runs only its own type's intention head.
 * **SG off**: the same TransformerConv runs with no edges, so each node keeps only its root term
   W1 h_i (an agent sees neither other agents nor road nodes; same parameters otherwise).
 * **IC off** (the paper's "Ours"): observed actions are zeroed out of the encoder input (lane flags
   stay: they are environment labels), the intention heads are not run, and the trajectory head sees
   zeros in its 13 intention inputs (same 93-wide head, so ablations differ only in the signal).
 * **Context agents** (present at the last observed frame, no complete future) are decoded as graph
-  nodes; in training those without a ground-truth endpoint follow the CVAE's mode (z = 0) goal.
+  nodes; in training those without a ground-truth endpoint follow the CVAE's z = 0 goal.
 * **Intention loss**: per agent type, weighted mean cross-entropy (``torch.nn.functional.cross_entropy``
   with class weights), vehicle and pedestrian terms summed; labels ``IGNORE_INTENT`` and ``None`` and
   agents without ``has_loss`` are ignored.
@@ -161,16 +196,16 @@ class SceneGraphDecoder(nn.Module):
         goal_in_decoder_input: bool,
         intention_in_state: bool,
         residual_velocity: bool,
-        intention_persistence: bool,
+        intention_persistence: float,
         agent_radius: float,
         road_radius: float,
     ) -> None:
         super().__init__()
+        # Persistence prior of each head: logits += W · one-hot(last observed action), W = gain · I at
+        # init (the intentions' counterpart of the constant-velocity residual; 0 switches it off).
         self.intention_persistence = intention_persistence
-        # Persistence prior of each head: logits += W · one-hot(last observed action), W = I at init
-        # (the intentions' counterpart of the constant-velocity residual).
-        self.vehicle_persistence = nn.Parameter(torch.eye(schema.NUM_VEHICLE_INTENTS))
-        self.pedestrian_persistence = nn.Parameter(torch.eye(schema.NUM_PEDESTRIAN_INTENTS))
+        self.vehicle_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_VEHICLE_INTENTS))
+        self.pedestrian_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_PEDESTRIAN_INTENTS))
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
@@ -357,7 +392,7 @@ class LokiModel(ForecastModel):
         graph_per_step: bool = True,
         goal_in_decoder_input: bool = True,
         intention_in_state: bool = True,
-        intention_persistence: bool = True,
+        intention_persistence: float = 4.0,
         intent_weight_power: float = 0.5,
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
