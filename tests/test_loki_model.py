@@ -375,3 +375,16 @@ def test_intention_in_state_reaches_the_neighbour_through_the_graph():
         assert steps[0] == 0  # step 0 is decided before the intention exists
         changed[in_state] = bool(steps[1] > 1e-6)
     assert changed == {True: True, False: False}
+
+
+@pytest.mark.slow
+def test_beats_constant_velocity_on_held_out_scenes_after_a_short_training():
+    """Turning agents (tests/scenes.py): after 300 Adam steps on 8 training scenes, N = 1 on 8 other
+    scenes of the same kind is better than constant velocity (the reference every table carries)."""
+    train = make_batch(seed=100, num_scenes=8)
+    held_out = make_batch(seed=200, num_scenes=8)
+    net = model().train()
+    fit_one_batch(net, train, steps=300, lr=2e-3, clip=1.0)
+    net.eval()
+    reference = ade(constant_velocity(held_out), held_out)
+    assert ade(predict(net, held_out), held_out) < 0.8 * reference

@@ -46,9 +46,12 @@ model:
   lambda_traj: 200.0
   alpha_kl: 1.0
   alpha_goal: 1.0
+  alpha_mode: 1.0
+  goal_teacher_forcing: 1.0
   sigma_single: 0.0
   sigma_multi: 1.1
-  position_scale: 1.0
+  vehicle_scale: 1.0
+  pedestrian_scale: 0.25
   agent_frame: true
   frame_min_speed: 1.0
   residual_velocity: true
@@ -58,7 +61,8 @@ model:
   graph_per_step: true
   goal_in_decoder_input: true
   intention_in_state: true
-  intent_weight_power: 1.0
+  intention_persistence: 4.0
+  intent_weight_power: 0.5
   agent_radius: 20.0
   road_radius: 35.0
 windows:
