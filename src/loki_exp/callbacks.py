@@ -24,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from loki_exp.data.batch import SceneBatch
+from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
 from loki_exp.viz import plot_scene
 
@@ -99,25 +100,23 @@ class MetricsJsonWriter(Callback):
 
 def summary_table(results: dict[str, Any], stage: str = "test") -> Table:
     """The paper's Table 2 and 3 layout for one run: a row per category, (min)ADE/FDE per N."""
-    settings = sorted({key.split("/")[1] for key in results if key.startswith(f"{stage}/N")},
-                      key=lambda s: int(s[1:]))
+    settings = sample_settings(results, stage)
     table = Table(title=f"{stage} metrics (m; intention accuracy in %)")
     table.add_column("category")
-    columns = []
-    for setting in settings:
-        names = ("ADE", "FDE") if setting == "N1" else ("minADE", "minFDE")
-        for name in names:
-            columns.append(f"{stage}/{setting}/{name}")
-            table.add_column(f"{name} {setting}", justify="right")
+    columns = []  # (n, metric name) per column
+    for n in settings:
+        for name in best_of_names(n):
+            columns.append((n, name))
+            table.add_column(f"{name} N{n}", justify="right")
     table.add_column("targets", justify="right")
-    first = settings[0] if settings else "N1"
+    first = settings[0] if settings else 1
     fmt = lambda v: "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3f}"
     for group in GROUPS:
-        count = results.get(f"{stage}/{first}/count/{group}")
-        table.add_row(group, *(fmt(results.get(f"{c}/{group}")) for c in columns),
+        count = results.get(metric_key(stage, first, "count", group))
+        table.add_row(group, *(fmt(results.get(metric_key(stage, n, name, group))) for n, name in columns),
                       "-" if count is None else str(int(count)))
     for agent_type in ("vehicle", "pedestrian"):
-        accs = [results.get(f"{stage}/{s}/intent_acc/{agent_type}") for s in settings]
+        accs = [results.get(metric_key(stage, n, "intent_acc", agent_type)) for n in settings]
         if any(a is not None for a in accs):
             cells = ["-" if a is None or not math.isfinite(a) else f"{100 * a:.1f}" for a in accs]
             table.add_row(f"intent acc {agent_type}", *sum(([c, ""] for c in cells), []), "")

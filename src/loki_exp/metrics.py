@@ -56,8 +56,9 @@ from torchmetrics import Metric
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.metric_keys import PROTOCOLS, best_of_names, relative_key
 
-PROTOCOLS: tuple[str, ...] = ("per_agent", "joint", "endpoint")
+__all__ = ["PROTOCOLS", "best_of_names"]  # re-exported: the key grammar (loki_exp.metric_keys) owns them
 #: Category names of the trajectory metrics: the paper's four plus every scored agent.
 GROUPS: tuple[str, ...] = schema.CATEGORIES + ("all",)
 #: Final-displacement error (m) above which a best-of-K forecast is a miss (Argoverse).
@@ -153,9 +154,9 @@ class TrajectoryErrors(Metric):
         out: dict[str, Tensor] = {}
         denom = torch.where(self.count > 0, self.count, torch.full_like(self.count, float("nan")))
         for g, name in enumerate(GROUPS):
-            out[f"ADE/{name}"] = self.ade_sum[g] / denom[g]
-            out[f"FDE/{name}"] = self.fde_sum[g] / denom[g]
-            out[f"count/{name}"] = self.count[g]
+            out[relative_key("ADE", name)] = self.ade_sum[g] / denom[g]
+            out[relative_key("FDE", name)] = self.fde_sum[g] / denom[g]
+            out[relative_key("count", name)] = self.count[g]
         return out
 
 
@@ -217,13 +218,13 @@ class IntentionAccuracy(Metric):
         acc = torch.where(total > 0, self.step_correct.sum() / total.clamp(min=1), nan)
         step_acc = torch.where(self.step_count > 0, self.step_correct / self.step_count.clamp(min=1), nan)
         out: dict[str, Tensor] = {
-            f"intent_acc/{self.agent_type}": acc,
-            f"intent_bacc/{self.agent_type}": self.balanced_accuracy(),
-            f"intent_count/{self.agent_type}": total,
-            f"intent_confusion/{self.agent_type}": self.confusion.clone(),
+            relative_key("intent_acc", self.agent_type): acc,
+            relative_key("intent_bacc", self.agent_type): self.balanced_accuracy(),
+            relative_key("intent_count", self.agent_type): total,
+            relative_key("intent_confusion", self.agent_type): self.confusion.clone(),
         }
         for step in range(step_acc.shape[0]):
-            out[f"intent_acc_step/{self.agent_type}/{step + 1:02d}"] = step_acc[step]
+            out[relative_key("intent_acc_step", self.agent_type, step=step + 1)] = step_acc[step]
         return out
 
     def balanced_accuracy(self) -> Tensor:
@@ -302,21 +303,17 @@ class SampleQuality(Metric):
         nll_count = torch.where(self.nll_count > 0, self.nll_count, nan)
         out: dict[str, Tensor] = {}
         for g, name in enumerate(GROUPS):
-            out[f"miss_rate/{name}"] = self.miss_sum[g] / count[g]
-            out[f"brier_minFDE/{name}"] = self.brier_sum[g] / count[g]
-            out[f"kde_nll/{name}"] = self.nll_sum[g] / nll_count[g]
+            out[relative_key("miss_rate", name)] = self.miss_sum[g] / count[g]
+            out[relative_key("brier_minFDE", name)] = self.brier_sum[g] / count[g]
+            out[relative_key("kde_nll", name)] = self.nll_sum[g] / nll_count[g]
         return out
-
-
-def best_of_names(num_samples: int) -> tuple[str, str]:
-    """Metric names: ADE/FDE for one sample, minADE/minFDE for several (paper Tables 2 and 3)."""
-    return ("ADE", "FDE") if num_samples == 1 else ("minADE", "minFDE")
 
 
 class ForecastMetrics(torch.nn.Module):
     """Every metric of one evaluation setting (one N): trajectories under each protocol, intentions.
 
-    ``results()`` gives flat keys relative to ``<stage>/N<k>/``: ``minADE/vehicle`` for the primary
+    ``results()`` gives flat keys relative to ``<stage>/N<k>/`` (:func:`loki_exp.metric_keys.relative_key`;
+    the grammar is :mod:`loki_exp.metric_keys`'s): ``minADE/vehicle`` for the primary
     protocol and, for K > 1, ``minADE_<protocol>/vehicle`` for the primary and every extra one,
     ``intent_acc/vehicle``, ``intent_bacc/vehicle``, ``intent_acc_step/vehicle/07``,
     ``intent_confusion/vehicle`` (a matrix), ``miss_rate/all``, ``brier_minFDE/all``,
@@ -355,17 +352,16 @@ class ForecastMetrics(torch.nn.Module):
         ade_name, fde_name = best_of_names(self.num_samples)
         out: dict[str, Tensor] = {}
         for protocol, metric in self.trajectory.items():
-            for key, value in metric.compute().items():
-                kind, group = key.split("/", 1)
-                if kind == "count":
+            computed = metric.compute()  # ADE, FDE and count per group (TrajectoryErrors.compute)
+            for group in GROUPS:
+                for kind, name in (("ADE", ade_name), ("FDE", fde_name)):
+                    value = computed[relative_key(kind, group)]
                     if protocol == self.protocol:
-                        out[f"count/{group}"] = value
-                    continue
-                name = ade_name if kind == "ADE" else fde_name
+                        out[relative_key(name, group)] = value
+                    if self.num_samples > 1:
+                        out[relative_key(name, group, protocol)] = value
                 if protocol == self.protocol:
-                    out[f"{name}/{group}"] = value
-                if self.num_samples > 1:
-                    out[f"{name}_{protocol}/{group}"] = value
+                    out[relative_key("count", group)] = computed[relative_key("count", group)]
         out.update(self.samples.compute())
         for metric in self.intention.values():
             with warnings.catch_warnings():  # never updated for a model without intention heads: NaN, count 0

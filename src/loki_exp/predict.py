@@ -55,6 +55,7 @@ from loki_exp.data.batch import Forecast, SceneSample, collate_scenes
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.loki import SCENARIO_RE, LokiTables, load_scenes
 from loki_exp.data.windows import WindowConfig
+from loki_exp.metric_keys import metric_key, setting
 from loki_exp.models.base import ForecastModel
 
 log = logging.getLogger(__name__)
@@ -64,8 +65,8 @@ DEFAULT_BUNDLE = "ours_ic_sg"
 WEIGHTS_FILE, CONFIG_FILE, CARD_FILE, README_FILE = "weights.pt", "config.yaml", "card.json", "README.md"
 MAX_BUNDLE_BYTES = 10 * 2**20  # the issue's limit for a model shipped inside the package
 ANCHORS_PER_BATCH = 32  # anchors predicted in one model call (as many scenes as a training batch)
-#: test metrics a bundle's README shows (all scalar test keys are in its card.json)
-README_METRICS = ("N1/ADE", "N1/FDE", "N20/minADE", "N20/minFDE")
+#: test metrics a bundle's README shows, as (samples, metric name) (all scalar test keys are in its card.json)
+README_METRICS = ((1, "ADE"), (1, "FDE"), (20, "minADE"), (20, "minFDE"))
 AGENT_TYPE_NAMES = {schema.VEHICLE: "vehicle", schema.PEDESTRIAN: "pedestrian"}
 
 
@@ -463,10 +464,10 @@ def _bundle_readme(card: dict[str, Any]) -> str:
     groups = schema.CATEGORIES + ("all",)
     header = "| metric (test) | " + " | ".join(groups) + " |\n|---|" + "---:|" * len(groups) + "\n"
     rows = ""
-    for name in README_METRICS:
-        cells = [card["test_metrics"].get(f"test/{name}/{g}") for g in groups]
-        rows += f"| {name} | " + " | ".join("–" if c is None else f"{c:.3f}" for c in cells) + " |\n"
-    counts = ", ".join(f"{g} {int(card['test_metrics'].get(f'test/N1/count/{g}') or 0)}" for g in groups)
+    for n, name in README_METRICS:
+        cells = [card["test_metrics"].get(metric_key("test", n, name, g)) for g in groups]
+        rows += f"| {setting(n)}/{name} | " + " | ".join("–" if c is None else f"{c:.3f}" for c in cells) + " |\n"
+    counts = ", ".join(f"{g} {int(card['test_metrics'].get(metric_key('test', 1, 'count', g)) or 0)}" for g in groups)
     return (f"# Bundled model `{card['name']}`\n\nWritten by `python -m loki_exp.predict bundle` from run "
             f"`{card['source_run']}` ({card['checkpoint']}, epoch {card['epoch']}); do not edit by hand.\n\n"
             f"Trained with:\n\n```\n{card['training_command']}\n```\n\n{card['parameters']:,} parameters, "

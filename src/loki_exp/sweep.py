@@ -25,6 +25,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from loki_exp.metric_keys import metric_key
+
 #: Identity keys every metrics.json carries (written by loki_exp.callbacks.MetricsJsonWriter).
 IDENTITY: tuple[str, ...] = ("experiment", "model", "data", "seed", "protocol")
 STATUS_FILE = "sweep.json"
@@ -55,7 +57,7 @@ def incomplete_reason(payload: Any) -> str | None:
     if config.get("test", True) is False:
         return None
     num_samples = (config.get("system") or {}).get("num_samples") or [1]
-    absent = [f"test/N{n}/count/all" for n in num_samples if f"test/N{n}/count/all" not in payload]
+    absent = [key for key in (metric_key("test", n, "count", "all") for n in num_samples) if key not in payload]
     return f"no test results ({', '.join(absent)} absent)" if absent else None
 
 

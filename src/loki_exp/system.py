@@ -21,6 +21,7 @@ from torch import Tensor
 from torch.optim import Optimizer
 
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.metric_keys import best_of_names, metric_key, qualify
 from loki_exp.metrics import PROTOCOLS, ForecastMetrics
 from loki_exp.models.base import ForecastModel
 
@@ -182,7 +183,7 @@ class ForecastSystem(L.LightningModule):
         for n in self.num_samples:
             metrics: ForecastMetrics = self.metrics[f"{stage}_N{n}"]
             for key, value in metrics.results().items():
-                results[f"{stage}/N{n}/{key}"] = value.tolist() if value.ndim else value.item()
+                results[qualify(stage, n, key)] = value.tolist() if value.ndim else value.item()
             # fresh states must be normal tensors: validate()/test() run under inference mode, and
             # the no-grad validation of a later fit cannot update inference tensors in place
             with torch.inference_mode(False):
@@ -193,7 +194,8 @@ class ForecastSystem(L.LightningModule):
         scalars = {k: v for k, v in results.items() if isinstance(v, float) and math.isfinite(v)}
         # Values are already reduced across processes by torchmetrics; every rank logs the same.
         self.log_dict(scalars, prog_bar=False)
-        primary = f"{stage}/N{max(self.num_samples)}/{'minADE' if max(self.num_samples) > 1 else 'ADE'}/all"
+        n_max = max(self.num_samples)
+        primary = metric_key(stage, n_max, best_of_names(n_max)[0], "all")
         if primary in scalars:
             self.log(f"{stage}_minADE", scalars[primary], prog_bar=True, logger=False)
 

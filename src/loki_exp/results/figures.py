@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from loki_exp.data import schema  # noqa: E402
+from loki_exp.metric_keys import metric_key, parse, step_prefix  # noqa: E402
 from loki_exp.results.collect import complete  # noqa: E402
 from loki_exp.results.tables import (  # noqa: E402
     AGENT_LABELS, CATEGORY_LABELS, INTENTION_SETTINGS, expected_seeds, intention_runs, max_samples, method_label,
@@ -71,9 +72,9 @@ def annotation_frequency_figure(freq: pd.DataFrame, path: Path) -> Path:
 
 
 def step_columns(runs: pd.DataFrame, stage: str, n: int, agent_type: str) -> list[str]:
-    prefix = f"{stage}/N{n}/intent_acc_step/{agent_type}/"
+    prefix = step_prefix(stage, n, "intent_acc_step", agent_type)
     return sorted((c for c in runs.columns if isinstance(c, str) and c.startswith(prefix)),
-                  key=lambda c: int(c.rsplit("/", 1)[1]))
+                  key=lambda c: parse(c).step)
 
 
 def horizon_figure(runs: pd.DataFrame, path: Path, stage: str = "test") -> Path | None:
@@ -90,7 +91,7 @@ def horizon_figure(runs: pd.DataFrame, path: Path, stage: str = "test") -> Path 
         for col, n in enumerate(settings):
             ax = axes[row, col]
             columns = step_columns(finished, stage, n, agent_type)
-            horizon = np.array([int(c.rsplit("/", 1)[1]) for c in columns]) * FRAME_PERIOD_S
+            horizon = np.array([parse(c).step for c in columns]) * FRAME_PERIOD_S
             for experiment in ordered_methods(runs["experiment"]):
                 values = finished.loc[finished["experiment"] == experiment, columns].astype(float)
                 values = values.dropna(how="all")
@@ -129,7 +130,7 @@ def confusion_figure(runs: pd.DataFrame, experiment: str, path: Path, stage: str
         names, scored = VOCABULARY[agent_type]
         for col, n in enumerate(settings):
             ax = axes[row, col]
-            matrix = summed_confusion(runs, f"{stage}/N{n}/intent_confusion/{agent_type}")
+            matrix = summed_confusion(runs, metric_key(stage, n, "intent_confusion", agent_type))
             if matrix is None:
                 ax.set_axis_off()
                 continue

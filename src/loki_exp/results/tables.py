@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from loki_exp.data import schema
+from loki_exp.metric_keys import best_of_names, metric_key, sample_settings, setting, setting_samples
 from loki_exp.results.collect import complete
 from loki_exp.results.published import ETHUCY_SPLITS, PUBLISHED_ETHUCY
 
@@ -53,10 +54,6 @@ def method_label(experiment: str) -> str:
 def ordered_methods(experiments: pd.Series | Sequence[str]) -> list[str]:
     present = set(experiments)
     return [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
-
-
-def metric_key(stage: str, n: int, name: str, group: str, suffix: str = "") -> str:
-    return f"{stage}/N{n}/{name}{suffix}/{group}"
 
 
 def run_value(run: pd.Series, key: str) -> float:
@@ -160,8 +157,7 @@ def table_runs(runs: pd.DataFrame) -> pd.DataFrame:
 
 def max_samples(runs: pd.DataFrame, stage: str) -> int:
     """The largest N with metric columns (20 in the paper)."""
-    ns = {int(c.split("/")[1][1:]) for c in runs.columns
-          if isinstance(c, str) and c.startswith(f"{stage}/N") and c.count("/") >= 3}
+    ns = sample_settings(runs.columns, stage)
     if not ns:
         raise KeyError(f"no {stage}/N<k>/... metric columns in the runs")
     return max(ns)
@@ -172,14 +168,14 @@ def protocol_key(stage: str, n: int, name: str, group: str, protocol: str | None
     def key(run: pd.Series) -> str:
         if protocol is None or run["protocol"] == protocol:
             return metric_key(stage, n, name, group)
-        return metric_key(stage, n, name, group, f"_{protocol}")
+        return metric_key(stage, n, name, group, protocol)
     return key
 
 
 def trajectory_table(runs: pd.DataFrame, n: int, stage: str = "test", protocol: str | None = None) -> pd.DataFrame:
     """Long numeric table: one row per (method, category, metric) with mean, std, seeds, protocol."""
     runs = table_runs(runs)
-    names = ("ADE", "FDE") if n == 1 else ("minADE", "minFDE")
+    names = best_of_names(n)
     cells = [Cell(group, name, protocol_key(stage, n, name, group, protocol))
              for group in schema.CATEGORIES for name in names]
     long = summarise(runs, cells).rename(columns={"row": "category"})
@@ -216,7 +212,7 @@ def intention_runs(runs: pd.DataFrame, stage: str) -> pd.DataFrame:
     """Runs (finished or not) of the methods that predict intentions: some finished run of the
     method has a non-null N = 1 vehicle intention accuracy."""
     runs = table_runs(runs)
-    column = f"{stage}/N1/intent_acc/vehicle"
+    column = metric_key(stage, 1, "intent_acc", "vehicle")
     if column not in runs.columns:
         return runs.iloc[0:0]
     finished = complete(runs)
@@ -231,7 +227,7 @@ def intention_table(runs: pd.DataFrame, stage: str = "test") -> pd.DataFrame:
     if runs.empty:
         return pd.DataFrame()
     n_multi = max_samples(complete(runs), stage)
-    cells = [Cell(f"N{n}/{agent}", metric, fixed(metric_key(stage, n, metric, agent)))
+    cells = [Cell(f"{setting(n)}/{agent}", metric, fixed(metric_key(stage, n, metric, agent)))
              for n in (1, n_multi) for agent in schema.AGENT_TYPES for metric in ("intent_acc", "intent_bacc")]
     return summarise(runs, cells)
 
@@ -243,16 +239,17 @@ def intention_wide(long: pd.DataFrame, pm: str) -> pd.DataFrame:
     """Two rows per method (the reference first): N = 1 and N = max with what each means; columns
     (agent type, accuracy | balanced accuracy) in %, and the seeds."""
     settings = list(dict.fromkeys(r.split("/")[0] for r in long["row"]))
-    setting_label = {s: INTENTION_SETTINGS["single" if s == "N1" else "multi"].format(n=s[1:]) for s in settings}
+    setting_label = {s: INTENTION_SETTINGS["single" if setting_samples(s) == 1 else "multi"].format(n=setting_samples(s))
+                     for s in settings}
     columns = [f"{AGENT_LABELS[a]} {INTENTION_METRICS[m]}" for a in schema.AGENT_TYPES for m in INTENTION_METRICS]
     methods = ordered_methods(long["experiment"])
     index = pd.MultiIndex.from_tuples([(m, s) for m in methods for s in settings])
     table = pd.DataFrame(index=index, columns=["samples", *columns, "seeds"], dtype=object)
     texts = formatted(long, pm, {m: (1, 100.0) for m in INTENTION_METRICS})
     for (_, row), text in zip(long.iterrows(), texts):
-        setting, agent = row["row"].split("/")
-        table.loc[(row["experiment"], setting), f"{AGENT_LABELS[agent]} {INTENTION_METRICS[row['metric']]}"] = text
-        table.loc[(row["experiment"], setting), "seeds"] = seeds_text(int(row["runs"]), int(row["expected"]))
+        row_setting, agent = row["row"].split("/")
+        table.loc[(row["experiment"], row_setting), f"{AGENT_LABELS[agent]} {INTENTION_METRICS[row['metric']]}"] = text
+        table.loc[(row["experiment"], row_setting), "seeds"] = seeds_text(int(row["runs"]), int(row["expected"]))
     table["samples"] = [setting_label[s] for _, s in table.index]
     table.index = [method_label(m) for m, _ in table.index]
     return table.fillna(NOT_APPLICABLE)
