@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from loki_exp.data.loki import rotation_zyx  # the one owner; the generator writes LOKI's convention with it
 from loki_exp.data.sumo import camera
-from loki_exp.data.sumo.ego import PlaneTransform, box_yaw, rotation_zyx, to_ego_frame, wrap
+from loki_exp.data.sumo.ego import PlaneTransform, box_yaw, to_ego_frame, wrap
 from loki_exp.data.sumo.simulate import sumo_heading
 
 

@@ -86,8 +86,8 @@ class SceneDataModule(L.LightningDataModule):
         self.num_workers = num_workers
         self.limit_samples = limit_samples
         self.seed = seed
-        # The window settings the source was built with (data.windows), for models that read them.
-        self.windows = dict(windows) if windows is not None else None
+        # ``windows`` (data.windows) is accepted so the data config can hold the window settings the
+        # source was built with next to the loader options; the models read them from the config.
         self.samples: dict[str, list[SceneSample]] = {}
 
     def setup(self, stage: str | None = None) -> None:

@@ -35,10 +35,10 @@ from loki_exp.data.batch import SceneSample
 from loki_exp.data.cache import cached, file_fingerprints
 from loki_exp.data.datamodule import SceneDataModule
 from loki_exp.data.errors import DataFormatError, read_utf8
+from loki_exp.data.schema import ETHUCY_SPLITS
 
 log = logging.getLogger(__name__)
 
-ETHUCY_SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 ETHUCY_DT = 0.4  # 2.5 Hz
 _FIELDS = ("frame", "ped", "x", "y")
 #: Metres: the five scenes span tens of metres; beyond this a value is a unit or parsing error.

@@ -107,3 +107,8 @@ TRACK_COLUMNS: tuple[str, ...] = (
 # --------------------------------------------------------------------------- evaluation groups
 #: Evaluation categories per target (paper Tables 2 and 3), the columns of ``SceneBatch.category``.
 CATEGORIES: tuple[str, ...] = ("pedestrian", "vehicle", "lane_change", "turn")
+
+# ---------------------------------------------------------------------------------- ETH/UCY
+#: The five ETH/UCY scenes, each the test split of one leave-one-out fold (``data.split``); read by
+#: the ETH/UCY reader (``loki_exp.data.ethucy``) and the results table (``loki_exp.results``).
+ETHUCY_SPLITS: tuple[str, ...] = ("eth", "hotel", "univ", "zara1", "zara2")

@@ -5,7 +5,7 @@ its evaluation code uses. They are quoted next to our reruns, never mixed into o
 
 from __future__ import annotations
 
-ETHUCY_SPLITS: tuple[str, ...] = ("eth", "hotel", "univ", "zara1", "zara2")
+# The split names are loki_exp.data.schema.ETHUCY_SPLITS; every entry below has all five.
 
 #: name -> (protocol, {split: (minADE, minFDE)}); AVG is the mean of the five splits.
 PUBLISHED_ETHUCY: dict[str, tuple[str, dict[str, tuple[float, float]]]] = {

@@ -29,7 +29,8 @@ import pandas as pd
 from loki_exp.data import schema
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings, setting, setting_samples
 from loki_exp.results.collect import complete
-from loki_exp.results.published import ETHUCY_SPLITS, PUBLISHED_ETHUCY
+from loki_exp.data.schema import ETHUCY_SPLITS
+from loki_exp.results.published import PUBLISHED_ETHUCY
 
 CATEGORY_LABELS: dict[str, str] = {
     "pedestrian": "Pedestrians", "vehicle": "Vehicles", "lane_change": "Lane Change", "turn": "Turn", "all": "All"}

@@ -65,16 +65,6 @@ def body_motion(rng: np.random.Generator, n: int, dt: float, spec: EgoSpec) -> n
     return out
 
 
-def rotation_zyx(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """[n, 3, 3] R = Rz(yaw) Ry(pitch) Rx(roll) (LOKI's odometry convention)."""
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    return np.stack([
-        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
-        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
-        np.stack([-sp, cp * sr, cp * cr], -1),
-    ], -2)
-
-
 def to_ego_frame(points: np.ndarray, pose_t: np.ndarray, pose_r: np.ndarray) -> np.ndarray:
     """World points [n, 3] -> ego frame with each row's pose (t [n, 3], R [n, 3, 3]): R^T (p - t)."""
     return np.einsum("nji,nj->ni", pose_r, points - pose_t)

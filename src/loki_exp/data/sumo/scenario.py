@@ -17,11 +17,11 @@ import numpy as np
 import pandas as pd
 
 from loki_exp.data import schema
+from loki_exp.data.loki import rotation_zyx
 from loki_exp.data.loki_format import Box3D, Object2D, frame_file_name, write_label2d, write_label3d, write_odom
 from loki_exp.data.sumo import camera
 from loki_exp.data.sumo.demand import ALL_TYPES
-from loki_exp.data.sumo.ego import (PlaneTransform, body_motion, box_yaw, odometry_origin, rotation_zyx,
-                                    to_ego_frame)
+from loki_exp.data.sumo.ego import PlaneTransform, body_motion, box_yaw, odometry_origin, to_ego_frame
 from loki_exp.data.sumo.markers import road_entrances_exits
 from loki_exp.data.sumo.presets import Preset
 from loki_exp.data.sumo.roadnet import RoadNet
