@@ -46,6 +46,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
 * **Goal teacher forcing** (``goal_teacher_forcing``, paper: 1): the paper decodes the ground-truth
   goal in training. Decoding the z = 0 goal for half of the agents gave a better N = 1 (3.00 vs
   3.19 m on vehicles) but a worse N = 20 (2.40 vs 2.23 m minADE): the default follows the paper.
+* **Truncation σ for N = 20** (``sigma_multi``, paper 1.1) is a test-time setting: on validation
+  (``python -m loki_exp.evaluate RUN --stage val --set model.sigma_multi=S``, the 25-epoch main
+  job) σ = 1.1 / 1.5 / 2.0 gave minADE 1.655 / 1.591 / 1.547 m on vehicles and 0.365 / 0.343 /
+  0.324 m on pedestrians. The default stays the paper's 1.1 until the tables are rerun with it.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
