@@ -43,8 +43,9 @@ bundle:  ## bundle a finished run's model into the package (RUN=run folder)
 	$(if $(RUN),,$(error RUN= a finished run folder is needed, e.g. make bundle RUN=outputs/ours_ic_sg/DATE))
 	$(PY) -m loki_exp.predict bundle $(RUN)
 
-bench:  ## speed benchmarks that print their figures
+bench:  ## speed benchmarks that print their figures (FLOPs and fractions of a matmul peak, issue 13)
 	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/flops.py
 
 clean:
 	rm -rf outputs multirun results_out .pytest_cache
