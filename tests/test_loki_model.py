@@ -220,7 +220,8 @@ def test_single_shot_is_deterministic_and_twenty_samples_are_distinct():
     endpoints = samples[:, :, -1].transpose(0, 1)  # [A, 20, 2]
     gaps = torch.cdist(endpoints, endpoints) + torch.eye(20) * 1e9
     assert gaps.min() > 0  # untrained, the decoder barely reacts to z; the trained spread is checked in the overfit test
-    assert net.truncation_sigma(1) == 0.0 and net.truncation_sigma(20) == pytest.approx(1.1)
+    assert net.truncation_sigma(1) == 0.0 and net.truncation_sigma(20) == pytest.approx(2.0)
+    assert model(sigma_multi=1.1).truncation_sigma(20) == pytest.approx(1.1)  # the paper's
 
 
 def test_world_metres_out_translation_invariant():

@@ -21,7 +21,7 @@ alpha_goal: 1.0  # alpha_2
 alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
 goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
-sigma_multi: 1.1  # z ~ N(0, 1.1) for N > 1
+sigma_multi: 2.0  # z ~ N(0, 2.0) for N > 1: chosen on validation (1.1 / 1.5 / 2.0 -> vehicles 1.655 / 1.591 / 1.547 m minADE); the paper's 1.1
 vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
 pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
 # Choices where the paper is silent (loki_exp.models.loki docstring gives the measured effect of each):

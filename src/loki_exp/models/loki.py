@@ -8,7 +8,7 @@ Per agent i (all scenes of a batch in one graph, K goal samples stacked as K cop
    agent is absent leave the state unchanged. Output c_i (64).
 2. **Long-term goal proposal network** (:class:`GoalCVAE`; 2→8→16→16, 80→8→50→32, 80→1024→512→1024→2):
    training conditions on the ground-truth endpoint G_i; test samples G_i ~ D([c_i, z]) with the
-   truncation trick z ~ N(0, σ²), σ = 0 for N = 1, σ = 1.1 for N = 20.
+   truncation trick z ~ N(0, σ²), σ = 0 for N = 1, σ = 1.1 for N = 20 in the paper (2.0 here, below).
 3. **Scene graph + prediction module**, decoder state h_i⁰ = [c_i, E_d(G_i)] (80), for each future step k:
 
    * edge attributes e_ij = MLP(8 → 16 → 16)(Δp_ij, v_j, v_i, v_j − v_i), recomputed from the current
@@ -49,7 +49,7 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
 * **Truncation σ for N = 20** (``sigma_multi``, paper 1.1) is a test-time setting: on validation
   (``python -m loki_exp.evaluate RUN --stage val --set model.sigma_multi=S``, the 25-epoch main
   job) σ = 1.1 / 1.5 / 2.0 gave minADE 1.655 / 1.591 / 1.547 m on vehicles and 0.365 / 0.343 /
-  0.324 m on pedestrians. The default stays the paper's 1.1 until the tables are rerun with it.
+  0.324 m on pedestrians: the default is 2.0 (``model.sigma_multi=1.1`` gives the paper's).
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
@@ -384,7 +384,7 @@ class LokiModel(ForecastModel):
         alpha_mode: float = 1.0,
         goal_teacher_forcing: float = 1.0,
         sigma_single: float = 0.0,
-        sigma_multi: float = 1.1,
+        sigma_multi: float = 2.0,
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 0.25,
         agent_frame: bool = True,
@@ -546,7 +546,7 @@ class LokiModel(ForecastModel):
         return cv_step * t_fut if self.goal_relative_to_cv else torch.zeros_like(cv_step)
 
     def truncation_sigma(self, num_samples: int) -> float:
-        """The truncation trick: N(0, 0) for a single shot, N(0, 1.1) for multimodal sampling."""
+        """The truncation trick: N(0, 0) for a single shot, N(0, sigma_multi²) for multimodal sampling."""
         return self.sigma_single if num_samples == 1 else self.sigma_multi
 
     def _oracle_labels(self, batch: SceneBatch) -> Tensor | None:

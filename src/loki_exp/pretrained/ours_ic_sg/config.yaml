@@ -49,7 +49,7 @@ model:
   alpha_mode: 1.0
   goal_teacher_forcing: 1.0
   sigma_single: 0.0
-  sigma_multi: 1.1
+  sigma_multi: 2.0
   vehicle_scale: 1.0
   pedestrian_scale: 0.25
   agent_frame: true
