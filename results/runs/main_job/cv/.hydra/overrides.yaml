@@ -1,0 +1,2 @@
+- +experiment=cv
+- logger=none
