@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -32,6 +31,7 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from loki_exp.callbacks import MetricsJsonWriter, summary_table
+from loki_exp.cli import run_command
 from loki_exp.pipeline import build_run, check_checkpoint
 
 
@@ -142,13 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None,
                         help="metrics file (default: RUN_DIR/metrics.json for a plain test, else RUN_DIR/evaluations/)")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(levelname)s] %(name)s: %(message)s")
-    try:
-        evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides)
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    return run_command(lambda: evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides))
 
 
 if __name__ == "__main__":

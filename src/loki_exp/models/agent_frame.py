@@ -51,23 +51,23 @@ class AgentFrame:
 
     def rotate_to_local(self, vec: Tensor) -> Tensor:
         """World-axis vectors [A, ..., 2] -> the agents' axes (no translation)."""
-        c, s = self._broadcast(vec, self.cos), self._broadcast(vec, self.sin)
-        x, y = vec[..., 0], vec[..., 1]
-        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1)
+        return _rotate(vec, self._broadcast(vec, self.cos), -self._broadcast(vec, self.sin))
 
     def to_local_at(self, vec: Tensor, index: Tensor) -> Tensor:
         """World metres [E, 2] into the axes and units of agent ``index`` [E] each (the receiver's)."""
-        c, s = self.cos[index], self.sin[index]
-        x, y = vec[:, 0], vec[:, 1]
-        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1) / self.scale[index, None]
+        return _rotate(vec, self.cos[index], -self.sin[index]) / self.scale[index, None]
 
     def rotate_to_world(self, vec: Tensor) -> Tensor:
         """Agent-axis vectors [A, ..., 2] -> world axes (no translation)."""
-        c, s = self._broadcast(vec, self.cos), self._broadcast(vec, self.sin)
-        x, y = vec[..., 0], vec[..., 1]
-        return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
+        return _rotate(vec, self._broadcast(vec, self.cos), self._broadcast(vec, self.sin))
 
     @staticmethod
     def _broadcast(vec: Tensor, per_agent: Tensor) -> Tensor:
         """[A] -> [A, 1, ..., 1] against one coordinate ``vec[..., i]`` of ``vec`` [A, ..., 2]."""
         return per_agent.reshape((-1,) + (1,) * (vec.dim() - 2))
+
+
+def _rotate(vec: Tensor, c: Tensor, s: Tensor) -> Tensor:
+    """Vectors [..., 2] rotated by the angle whose cosine and sine are ``c``, ``s`` (broadcast to vec[..., 0])."""
+    x, y = vec[..., 0], vec[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y], dim=-1)

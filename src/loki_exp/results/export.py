@@ -20,6 +20,7 @@ from typing import Sequence
 
 import yaml
 
+from loki_exp.cli import run_command
 from loki_exp.sweep import METRICS_FILE, STATUS_FILE
 
 log = logging.getLogger(__name__)
@@ -83,14 +84,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("sweeps", nargs="+", type=Path, help="sweep folders (hydra.sweep.dir of each sweep)")
     parser.add_argument("--dest", type=Path, default=Path("results/runs"), help="default: results/runs")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(levelname)s] %(name)s: %(message)s")
-    try:
+
+    def export_all() -> None:
         for sweep in args.sweeps:
             print(export_sweep(sweep, args.dest))
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+
+    return run_command(export_all)
 
 
 if __name__ == "__main__":

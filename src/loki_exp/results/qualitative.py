@@ -28,6 +28,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from loki_exp.cli import run_command  # noqa: E402
 from loki_exp.data import schema  # noqa: E402
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample  # noqa: E402
 from loki_exp.evaluate import find_checkpoint, load_run_config  # noqa: E402
@@ -157,14 +158,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--stage", default="test", choices=("test", "val"))
     parser.add_argument("--radius", type=float, default=30.0, help="half-width (m) of each panel around its focus agent")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(levelname)s] %(name)s: %(message)s")
-    try:
-        print(qualitative_figure(args.run_dir, args.out, args.scenes, args.samples, args.ckpt, args.stage, args.index,
-                                 args.radius))
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    return run_command(lambda: print(qualitative_figure(
+        args.run_dir, args.out, args.scenes, args.samples, args.ckpt, args.stage, args.index, args.radius)))
 
 
 if __name__ == "__main__":
