@@ -7,10 +7,8 @@ in TensorBoard, and the end-of-run summary table. All of them act on the global-
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -26,69 +24,31 @@ from rich.table import Table
 from loki_exp.data.batch import SceneBatch
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
+from loki_exp.run_record import checkpoint_info, metrics_record, update_metrics_file
 from loki_exp.viz import plot_scene
 
 log = logging.getLogger(__name__)
 
 
-def json_safe(value: Any) -> Any:
-    """NaN/inf become null (strict JSON); nested lists are converted element-wise."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    return value
-
-
-def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
-    """Write through a temporary file and rename, so a crash never leaves half a metrics.json."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(json_safe(payload), indent=2, sort_keys=True, allow_nan=False) + "\n")
-    os.replace(tmp, path)
-
-
 class MetricsJsonWriter(Callback):
-    """Writes ``metrics.json``: run identity, every flat metric key of val and test, checkpoint info.
+    """Writes ``metrics.json`` (the record of :func:`~loki_exp.run_record.metrics_record`) after the
+    fit and again after the test, so a run with ``test=false`` has one too.
 
-    Keys (see docs/running.md): identity (``experiment``, ``model``, ``data``, ``seed``,
-    ``overrides``, ``protocol``); ``val/...`` from the last validation epoch of the fit;
-    ``test/...`` from the test of the best checkpoint; ``best/<optimized metric>`` and
-    ``best_checkpoint`` (relative to the run folder); counts are the ``<stage>/N<k>/count/<group>``
-    keys (scored targets per category) and ``<stage>/N<k>/intent_count/<type>`` (scored frames).
-    Written after the fit and again after the test, so a run with ``test=false`` has one too.
+    ``val/...`` keys come from the last validation epoch of the fit, ``test/...`` from the test of
+    the best checkpoint; counts are the ``<stage>/N<k>/count/<group>`` keys (scored targets per
+    category) and ``<stage>/N<k>/intent_count/<type>`` (scored frames). ``identity`` is set by
+    :func:`loki_exp.pipeline.build_run` from the run's config.
     """
 
     def __init__(self, path: str, identity: dict[str, Any] | None = None) -> None:
         self.path = Path(path)
         self.identity: dict[str, Any] = dict(identity or {})
-        self.base: dict[str, Any] = {}  # earlier content to keep (evaluate updates a run's file)
-        self.extra: dict[str, Any] = {}
-
-    def payload(self, trainer: L.Trainer, pl_module: L.LightningModule) -> dict[str, Any]:
-        payload: dict[str, Any] = {**self.base, **self.identity}
-        for stage_results in getattr(pl_module, "results", {}).values():
-            payload.update(stage_results)
-        callback = trainer.checkpoint_callback
-        if callback is not None and getattr(callback, "best_model_path", ""):
-            best = Path(callback.best_model_path)
-            try:
-                payload["best_checkpoint"] = str(best.resolve().relative_to(self.path.parent.resolve()))
-            except ValueError:
-                payload["best_checkpoint"] = str(best)
-            if callback.best_model_score is not None:
-                payload[f"best/{callback.monitor}"] = float(callback.best_model_score)
-        payload.update(self.extra)
-        return payload
 
     def write(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        """Merge into the file: the test pass of ``ddp_spawn`` runs in fresh processes that never
-        saw the fit's validation results, which the fit-end write already put there."""
+        """The record of :func:`~loki_exp.run_record.metrics_record`, merged into the file."""
         if trainer.is_global_zero:
-            existing = json.loads(self.path.read_text()) if self.path.is_file() else {}
-            write_json_atomic(self.path, {**existing, **self.payload(trainer, pl_module)})
+            record = metrics_record(self.identity, pl_module.results, checkpoint_info(trainer, self.path.parent))
+            update_metrics_file(self.path, record)
             log.info("wrote %s", self.path)
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:

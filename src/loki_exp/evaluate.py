@@ -30,10 +30,10 @@ from hydra.core.utils import setup_globals
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
-from loki_exp.callbacks import MetricsJsonWriter, summary_table
+from loki_exp.callbacks import summary_table
 from loki_exp.cli import run_command
 from loki_exp.pipeline import build_run, check_checkpoint
-
+from loki_exp.run_record import checkpoint_info, metrics_record, update_metrics_file
 
 
 def load_run_config(run_dir: Path) -> DictConfig:
@@ -109,27 +109,20 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
     checkpoint = find_checkpoint(run_dir, which)
     out = out or default_output(run_dir, stage, overrides)
     L.seed_everything(int(cfg.seed), workers=True)
-    run = build_run(cfg, with_loggers=False)
+    run = build_run(cfg, with_loggers=False, with_metrics_writer=False)
     check_checkpoint(checkpoint, run.system, cfg, f"the config of {run_dir}")  # before any data is scored
-    writers = [cb for cb in run.callbacks if isinstance(cb, MetricsJsonWriter)]
-    if not writers:
-        raise ValueError(f"{run_dir}: the run's callbacks have no MetricsJsonWriter; nothing would be written")
-    writer = writers[0]
-    writer.path = out
-    if out.is_file():
-        writer.base = json.loads(out.read_text())
-    writer.extra.update(evaluated_checkpoint=str(checkpoint), evaluated_stage=stage,
-                        evaluation_overrides=list(overrides))
-    if stage == "test":
+    if stage == "test":  # the test reseeds itself (EpochSeed); the summary table prints at its end
         run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                          weights_only=True)
     else:
         L.seed_everything(int(cfg.seed), workers=True)  # as the test reseeds: a repeatable draw
         run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                              weights_only=True)
-        writer.write(run.trainer, run.system)
         Console().print(summary_table(run.system.results["val"], stage="val"))
-    return json.loads(out.read_text())
+    evaluation = {"evaluated_checkpoint": str(checkpoint), "evaluated_stage": stage,
+                  "evaluation_overrides": list(overrides)}
+    record = metrics_record(run.identity, run.system.results, checkpoint_info(run.trainer, out.parent), evaluation)
+    return update_metrics_file(out, record)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -38,6 +38,7 @@ class Run:
     system: ForecastSystem
     trainer: L.Trainer
     callbacks: list[Callback]
+    identity: dict[str, Any]
 
 
 def instantiate_group(group: DictConfig | None, kind: type) -> list[Any]:
@@ -141,8 +142,12 @@ def trainer_settings_for(model: ForecastModel, trainer_cfg: DictConfig) -> dict[
     return settings
 
 
-def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:
-    """Data module, model, system, callbacks, loggers and trainer of ``cfg`` (nothing is run)."""
+def build_run(cfg: DictConfig, with_loggers: bool = True, with_metrics_writer: bool = True) -> Run:
+    """Data module, model, system, callbacks, loggers and trainer of ``cfg`` (nothing is run).
+
+    ``with_metrics_writer=False`` leaves out the config's :class:`MetricsJsonWriter`, for callers
+    that write the record themselves (``loki_exp.evaluate`` writes to its own output file).
+    """
     check_schedule(cfg)  # evaluate rebuilds runs through here too
     datamodule = instantiate(cfg.data, seed=int(cfg.seed))  # the run seed fixes the training order
     if not isinstance(datamodule, SceneDataModule):
@@ -152,16 +157,18 @@ def build_run(cfg: DictConfig, with_loggers: bool = True) -> Run:
         raise TypeError(f"model config built a {type(model).__name__}; expected a ForecastModel")
     system = build_system(cfg, model)
     callbacks = instantiate_group(cfg.get("callbacks"), Callback)
+    if not with_metrics_writer:
+        callbacks = [callback for callback in callbacks if not isinstance(callback, MetricsJsonWriter)]
     identity = run_identity(cfg)
     for callback in callbacks:
         if isinstance(callback, MetricsJsonWriter):
-            callback.identity.update(identity)
+            callback.identity = identity
     model_config = OmegaConf.to_container(cfg.model, resolve=True)
     extra = [CheckpointIdentity(model_config, identity["experiment"])]
     loggers = instantiate_group(cfg.get("logger"), Logger) if with_loggers else []
     trainer = instantiate(cfg.trainer, callbacks=callbacks + extra, logger=loggers or False,
                           **trainer_settings_for(model, cfg.trainer))
-    return Run(datamodule=datamodule, system=system, trainer=trainer, callbacks=callbacks)
+    return Run(datamodule=datamodule, system=system, trainer=trainer, callbacks=callbacks, identity=identity)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

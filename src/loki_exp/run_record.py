@@ -1,0 +1,90 @@
+"""metrics.json: the one function that builds a run's record, and the one that writes it.
+
+Training (:class:`~loki_exp.callbacks.MetricsJsonWriter`) and ``loki_exp.evaluate`` both call
+:func:`metrics_record` with (identity, results, checkpoint info) and :func:`update_metrics_file`, so
+the file's layout has one owner. Keys (see docs/running.md): the identity of
+:func:`loki_exp.pipeline.run_identity`; every flat metric key of each stage's results; and, when
+a best checkpoint is known, ``best_checkpoint`` (relative to the run folder) and
+``best/<monitored metric>``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import lightning as L
+
+
+@dataclass(frozen=True)
+class CheckpointInfo:
+    """The best checkpoint a run knows of: its path (relative to the run folder when inside it) and
+    the monitored metric's name and best value (None when the callback recorded none)."""
+
+    path: str
+    monitor: str | None = None
+    score: float | None = None
+
+
+def checkpoint_info(trainer: L.Trainer, run_dir: Path) -> CheckpointInfo | None:
+    """The trainer's best checkpoint as :class:`CheckpointInfo`, None when there is none."""
+    callback = trainer.checkpoint_callback
+    if callback is None or not getattr(callback, "best_model_path", ""):
+        return None
+    best = Path(callback.best_model_path)
+    try:
+        path = str(best.resolve().relative_to(run_dir.resolve()))
+    except ValueError:
+        path = str(best)
+    score = None if callback.best_model_score is None else float(callback.best_model_score)
+    return CheckpointInfo(path=path, monitor=callback.monitor, score=score)
+
+
+def metrics_record(identity: Mapping[str, Any], results: Mapping[str, Mapping[str, Any]],
+                   checkpoint: CheckpointInfo | None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The metrics.json record: identity, then every stage's flat results, the checkpoint keys, and
+    ``extra`` (e.g. what an evaluation scored) last, so later parts win on a shared key."""
+    record: dict[str, Any] = dict(identity)
+    for stage_results in results.values():
+        record.update(stage_results)
+    if checkpoint is not None:
+        record["best_checkpoint"] = checkpoint.path
+        if checkpoint.score is not None:
+            record[f"best/{checkpoint.monitor}"] = checkpoint.score
+    record.update(extra or {})
+    return record
+
+
+def json_safe(value: Any) -> Any:
+    """NaN/inf become null (strict JSON); nested lists are converted element-wise."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    return value
+
+
+def write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
+    """Write through a temporary file and rename, so a crash never leaves half a metrics.json."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(json_safe(dict(payload)), indent=2, sort_keys=True, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def update_metrics_file(path: Path, record: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge ``record`` into the file at ``path`` (its other keys are kept) and return the result.
+
+    Merging, not replacing: the test pass of ``ddp_spawn`` runs in fresh processes that never saw
+    the fit's validation results, and an evaluation adds to a run's file.
+    """
+    existing = json.loads(path.read_text()) if path.is_file() else {}
+    merged = {**existing, **record}
+    write_json_atomic(path, merged)
+    return merged
