@@ -3,7 +3,6 @@
 import numpy as np
 import torch
 
-from loki_exp.data.batch import backward_velocity
 from loki_exp.data.graph import scene_edges
 from scenes import make_batch
 
@@ -26,10 +25,3 @@ def test_collate_offsets_edges_per_scene():
     assert torch.equal(batch.road_scene[r_send], batch.scene[r_recv])
     dist = (batch.last_obs_pos[send] - batch.last_obs_pos[recv]).norm(dim=-1)
     assert bool((dist <= 20.0).all())
-
-
-def test_backward_velocity_uses_past_only():
-    pos = torch.tensor([[[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [6.0, 0.0]]])
-    valid = torch.tensor([[False, True, True, True]])
-    vel = backward_velocity(pos, valid, dt=0.5)
-    assert torch.allclose(vel[0, :, 0], torch.tensor([0.0, 0.0, 4.0, 6.0]))

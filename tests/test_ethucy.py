@@ -12,7 +12,7 @@ import pytest
 from loki_exp.data import schema
 from loki_exp.data.batch import collate_scenes
 from loki_exp.data.errors import DataFormatError
-from loki_exp.data.ethucy import EthUcySource, WindowStats, read_trajectory_file, scene_windows
+from loki_exp.data.ethucy import EthUcySource, EthUcyWindows, WindowStats, read_trajectory_file, scene_windows
 
 ROOT = Path(os.environ.get("LOKI_EXP_ETHUCY", Path(__file__).resolve().parents[2] / "shared" / "data" / "ethucy"))
 needs_data = pytest.mark.skipif(not (ROOT / "eth" / "test").is_dir(), reason=f"ETH/UCY data not found at {ROOT}")
@@ -91,12 +91,12 @@ def test_windows_keep_full_pedestrians_and_drop_lone_walkers(tmp_path: Path) -> 
 
 def test_window_filters_are_options(tmp_path: Path) -> None:
     table = read_trajectory_file(three_pedestrians(tmp_path))
-    assert len(scene_windows(table, min_ped=0)) == 2  # the lone-walker window comes back
-    assert len(scene_windows(table, min_ped=2)) == 0
-    short = scene_windows(table, obs_len=3, pred_len=2, min_ped=1, skip=4)  # starts 0, 4, 8, 12, 16
+    assert len(scene_windows(table, EthUcyWindows(min_ped=0))) == 2  # the lone-walker window comes back
+    assert len(scene_windows(table, EthUcyWindows(min_ped=2))) == 0
+    short = scene_windows(table, EthUcyWindows(obs_len=3, pred_len=2, min_ped=1, skip=4))  # starts 0, 4, 8, 12, 16
     assert [s.anchor_frame for s in short] == [20, 60, 100, 140, 180]
     stats = WindowStats()
-    with_context = scene_windows(table, context_agents=True, stats=stats)
+    with_context = scene_windows(table, EthUcyWindows(context_agents=True), stats)
     assert stats.dropped_partial_peds == 3  # window 0 keeps peds 3 and 4 as context; window 1 drops 2, 3, 4
     s = with_context[0]  # ped 3 is present at the last observed frame (ordinal 7), ped 4 is too
     assert s.track_ids == ("1", "2", "3", "4") and s.is_target.tolist() == [True, True, False, False]

@@ -6,7 +6,7 @@ import pytest
 import torch
 from scenes import fit_one_batch, make_batch
 
-from loki_exp.models.evolvegraph import EvolveGraph, gumbel_edge_sample, replicate_edges
+from loki_exp.models.evolvegraph import EvolveGraph, gumbel_edge_sample
 
 OBS, FUT = 8, 12
 
@@ -33,11 +33,6 @@ def test_gumbel_edge_samples_are_one_hot_in_hard_mode() -> None:
     assert float(soft.max()) < 1.0 and float((soft.sum(-1) - 1).abs().max()) < 1e-5
     argmax = gumbel_edge_sample(logits.detach(), tau=0.5, hard=True, noise=False)
     assert argmax.argmax(-1).tolist() == logits.argmax(-1).tolist()
-
-
-def test_replicate_edges_hand_case() -> None:
-    edges = torch.tensor([[0, 2], [1, 0]])
-    assert replicate_edges(edges, copies=2, num_nodes=3).tolist() == [[0, 2, 3, 5], [1, 0, 4, 3]]
 
 
 def test_rejects_edges_across_scenes() -> None:

@@ -77,3 +77,13 @@ def test_forecast_metrics_keys_are_in_the_grammar() -> None:
         assert keys and all(str(mk.parse(k)) == k for k in keys)
         protocols = {mk.parse(k).protocol for k in keys}
         assert protocols == ({None} | set(PROTOCOLS) if n > 1 else {None})
+
+
+def test_protocol_validation_names_the_setting() -> None:
+    mk.check_protocols(PROTOCOLS, "system.extra_protocols")  # all known: no error
+    with pytest.raises(ValueError, match=r"^system.protocol='best'; expected one of \('per_agent'"):
+        mk.check_protocols(["best"], "system.protocol")
+    with pytest.raises(ValueError, match=r"^system.extra_protocols=\['a', 'b'\]; expected"):
+        mk.check_protocols(["joint", "a", "b"], "system.extra_protocols")
+    with pytest.raises(ValueError, match=r"^best-of-N protocol='x'"):
+        mk.metric_name("minADE", "x")

@@ -6,7 +6,7 @@ import pytest
 import torch
 from scenes import fit_one_batch, make_batch
 
-from loki_exp.models.pecnet import PECNet, _time_reversed, fill_invalid_frames, same_scene_pairs, social_mask_edges
+from loki_exp.models.pecnet import PECNet, _time_reversed, fill_invalid_frames, social_mask_edges
 
 OBS, FUT = 8, 12
 
@@ -34,12 +34,8 @@ def test_fill_invalid_frames_hand_case() -> None:
         fill_invalid_frames(pos, torch.zeros_like(valid))
 
 
-def test_same_scene_pairs_and_social_mask_hand_case() -> None:
+def test_social_mask_hand_case() -> None:
     scene = torch.tensor([0, 0, 0, 1, 1])
-    sender, receiver = same_scene_pairs(scene)
-    assert sorted(zip(sender.tolist(), receiver.tolist())) == sorted(
-        [(j, i) for i in range(3) for j in range(3)] + [(j, i) for i in (3, 4) for j in (3, 4)]
-    )
     # two frames; agent 1 comes within 1 m of agent 0 only at frame 1; agent 2 is 5 m away throughout;
     # agents 3 and 4 (another scene) sit on top of agents 0 and 1 but must never join them
     pos = torch.tensor(
@@ -53,8 +49,6 @@ def test_same_scene_pairs_and_social_mask_hand_case() -> None:
     valid[1, 1] = False  # the close frame is invalid for agent 1: no edge any more
     edges = social_mask_edges(pos, valid, scene, radius=1.5)
     assert (0, 1) not in set(zip(*edges.tolist()))
-    with pytest.raises(ValueError, match="sorted"):
-        same_scene_pairs(torch.tensor([1, 0]))
 
 
 def test_social_pool_is_the_original_masked_row_softmax() -> None:

@@ -27,6 +27,19 @@ PROTOCOLS: tuple[str, ...] = ("per_agent", "joint", "endpoint")
 _SETTING = re.compile(r"N([1-9][0-9]*)")
 
 
+def protocol_error(value: object, what: str = "best-of-N protocol") -> ValueError:
+    """The error for a protocol value outside :data:`PROTOCOLS`, naming ``what`` (the setting)."""
+    return ValueError(f"{what}={value!r}; expected one of {PROTOCOLS}")
+
+
+def check_protocols(protocols: Iterable[str], what: str = "best-of-N protocol") -> None:
+    """:func:`protocol_error` unless every protocol is one of :data:`PROTOCOLS` (the one place a
+    protocol name is validated; ``what`` names the setting, e.g. ``system.protocol``)."""
+    unknown = [p for p in protocols if p not in PROTOCOLS]
+    if unknown:
+        raise protocol_error(unknown[0] if len(unknown) == 1 else unknown, what)
+
+
 def best_of_names(num_samples: int) -> tuple[str, str]:
     """Metric names: ADE/FDE for one sample, minADE/minFDE for several (paper Tables 2 and 3)."""
     return ("ADE", "FDE") if num_samples == 1 else ("minADE", "minFDE")
@@ -49,8 +62,7 @@ def metric_name(name: str, protocol: str | None = None) -> str:
     """``name`` with the protocol suffix: ``minADE_joint``; plain ``name`` when ``protocol`` is None."""
     if protocol is None:
         return name
-    if protocol not in PROTOCOLS:
-        raise ValueError(f"unknown best-of-N protocol {protocol!r}; expected one of {PROTOCOLS}")
+    check_protocols([protocol])
     return f"{name}_{protocol}"
 
 

@@ -56,7 +56,7 @@ from torchmetrics import Metric
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch
-from loki_exp.metric_keys import PROTOCOLS, best_of_names, relative_key
+from loki_exp.metric_keys import PROTOCOLS, best_of_names, check_protocols, protocol_error, relative_key
 
 __all__ = ["PROTOCOLS", "best_of_names"]  # re-exported: the key grammar (loki_exp.metric_keys) owns them
 #: Category names of the trajectory metrics: the paper's four plus every scored agent.
@@ -112,7 +112,7 @@ def select_by_protocol(
         index = per_scene_choice(ade)
         fde_index = per_scene_choice(fde)
         return ade.gather(0, index[None]).squeeze(0), fde.gather(0, fde_index[None]).squeeze(0), index
-    raise ValueError(f"unknown best-of-N protocol {protocol!r}; expected one of {PROTOCOLS}")
+    raise protocol_error(protocol)
 
 
 def category_masks(batch: SceneBatch, scored: Tensor) -> Tensor:
@@ -133,8 +133,7 @@ class TrajectoryErrors(Metric):
 
     def __init__(self, protocol: str = "per_agent", **kwargs) -> None:
         super().__init__(**kwargs)
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"unknown best-of-N protocol {protocol!r}; expected one of {PROTOCOLS}")
+        check_protocols([protocol])
         self.protocol = protocol
         groups = len(GROUPS)
         self.add_state("ade_sum", torch.zeros(groups, dtype=torch.float64), dist_reduce_fx="sum")

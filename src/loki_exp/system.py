@@ -21,7 +21,7 @@ from torch import Tensor
 from torch.optim import Optimizer
 
 from loki_exp.data.batch import Forecast, SceneBatch
-from loki_exp.metric_keys import best_of_names, metric_key, qualify
+from loki_exp.metric_keys import best_of_names, check_protocols, metric_key, qualify
 from loki_exp.metrics import PROTOCOLS, ForecastMetrics
 from loki_exp.models.base import ForecastModel
 
@@ -56,11 +56,8 @@ class ForecastSystem(L.LightningModule):
         horizon: int | None = None,
     ) -> None:
         super().__init__()
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"system.protocol={protocol!r}; expected one of {PROTOCOLS}")
-        unknown = [p for p in extra_protocols if p not in PROTOCOLS]
-        if unknown:
-            raise ValueError(f"system.extra_protocols has unknown protocols {unknown}; expected {PROTOCOLS}")
+        check_protocols([protocol], "system.protocol")
+        check_protocols(extra_protocols, "system.extra_protocols")
         if not num_samples or any(int(n) < 1 for n in num_samples):
             raise ValueError(f"system.num_samples={list(num_samples)}; expected positive sample counts")
         self.model = model

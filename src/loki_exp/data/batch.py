@@ -28,6 +28,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from loki_exp.data.kinematics import backward_velocity
+
 
 @dataclass
 class SceneSample:
@@ -137,14 +139,6 @@ class Forecast:
     @property
     def num_samples(self) -> int:
         return int(self.traj.shape[0])
-
-
-def backward_velocity(pos: Tensor, valid: Tensor, dt: float) -> Tensor:
-    """Velocity at each frame from that frame and the one before; 0 where either is missing."""
-    vel = torch.zeros_like(pos)
-    both = valid[:, 1:] & valid[:, :-1]
-    vel[:, 1:] = torch.where(both[..., None], (pos[:, 1:] - pos[:, :-1]) / dt, torch.zeros_like(pos[:, 1:]))
-    return vel
 
 
 def collate_scenes(samples: Sequence[SceneSample], agent_radius: float, road_radius: float) -> SceneBatch:

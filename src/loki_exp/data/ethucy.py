@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -115,6 +115,19 @@ def read_trajectory_file(path: Path) -> pd.DataFrame:
     return table.loc[:, list(schema.TRACK_COLUMNS)]
 
 
+@dataclass(frozen=True)
+class EthUcyWindows:
+    """The windowing settings of the S-GAN / Social-STGCNN TrajectoryDataset (module docstring):
+    ``obs_len`` + ``pred_len`` unique frames slid by ``skip``, windows with more than ``min_ped``
+    targets kept, and with ``context_agents`` the partially observed pedestrians as context."""
+
+    obs_len: int = 8
+    pred_len: int = 12
+    skip: int = 1
+    min_ped: int = 1
+    context_agents: bool = False
+
+
 @dataclass
 class WindowStats:
     """What the windowing kept and dropped, for the log and the tests."""
@@ -126,17 +139,12 @@ class WindowStats:
 
 
 def scene_windows(
-    table: pd.DataFrame,
-    obs_len: int = 8,
-    pred_len: int = 12,
-    skip: int = 1,
-    min_ped: int = 1,
-    context_agents: bool = False,
-    stats: WindowStats | None = None,
+    table: pd.DataFrame, settings: EthUcyWindows = EthUcyWindows(), stats: WindowStats | None = None
 ) -> list[SceneSample]:
     """SceneSamples of one file's tracks table; see the module docstring for the rules."""
     stats = stats if stats is not None else WindowStats()
-    seq_len = obs_len + pred_len
+    obs_len, min_ped = settings.obs_len, settings.min_ped
+    seq_len = obs_len + settings.pred_len
     scenario = str(table["scenario"].iloc[0])
     frames, frame_idx = np.unique(table["frame"].to_numpy(), return_inverse=True)
     peds, ped_idx = np.unique(table["track_id"].astype(np.int64).to_numpy(), return_inverse=True)
@@ -146,7 +154,7 @@ def scene_windows(
     xy[frame_idx, ped_idx] = np.round(table[["x", "y"]].to_numpy(), 4)
     counts = np.concatenate([np.zeros((1, len(peds)), int), np.cumsum(present, axis=0)])
     samples = []
-    for start in range(0, len(frames) - seq_len + 1, skip):
+    for start in range(0, len(frames) - seq_len + 1, settings.skip):
         stop = start + seq_len
         in_window = counts[stop] - counts[start]
         full = in_window == seq_len
@@ -155,7 +163,7 @@ def scene_windows(
             stats.dropped_windows_few_peds += 1
             stats.dropped_partial_peds += int(partial.sum())
             continue
-        context = partial & present[start + obs_len - 1] if context_agents else np.zeros_like(partial)
+        context = partial & present[start + obs_len - 1] if settings.context_agents else np.zeros_like(partial)
         stats.dropped_partial_peds += int((partial & ~context).sum())
         agents = np.flatnonzero(full | context)  # sorted by pedestrian id, as the original
         samples.append(
@@ -206,22 +214,14 @@ class EthUcySource:
     """SampleSource of one leave-one-scene-out split (``eth``, ``hotel``, ``univ``, ``zara1``, ``zara2``)."""
 
     def __init__(
-        self,
-        root: str | Path,
-        split: str,
-        obs_len: int = 8,
-        pred_len: int = 12,
-        skip: int = 1,
-        min_ped: int = 1,
-        context_agents: bool = False,
+        self, root: str | Path, split: str, windows: EthUcyWindows = EthUcyWindows(),
         cache_dir: str | Path | None = None,
     ) -> None:
         if split not in ETHUCY_SPLITS:
             raise ValueError(f"unknown ETH/UCY split {split!r}; expected one of {ETHUCY_SPLITS}")
         self.root = Path(root)
         self.split = split
-        self.obs_len, self.pred_len, self.skip = obs_len, pred_len, skip
-        self.min_ped, self.context_agents = min_ped, context_agents
+        self.windows = windows
         self.cache_dir = None if cache_dir is None else Path(cache_dir)
 
     def files(self, part: str) -> list[Path]:
@@ -239,8 +239,7 @@ class EthUcySource:
             return self._build(files, split)
         key_parts = {
             "reader": "ethucy", "split": self.split, "part": split, "files": file_fingerprints(files),
-            "obs_len": self.obs_len, "pred_len": self.pred_len, "skip": self.skip, "min_ped": self.min_ped,
-            "context_agents": self.context_agents,
+            **asdict(self.windows),
         }
         return cached(key_parts, lambda: self._build(files, split), self.cache_dir, name=f"ethucy_{self.split}_{split}")
 
@@ -248,15 +247,12 @@ class EthUcySource:
         stats = WindowStats()
         samples: list[SceneSample] = []
         for path in files:
-            samples += scene_windows(
-                read_trajectory_file(path), self.obs_len, self.pred_len, self.skip, self.min_ped,
-                self.context_agents, stats,
-            )
+            samples += scene_windows(read_trajectory_file(path), self.windows, stats)
         log.info(
             "ethucy %s/%s: %d windows, %d target pedestrians from %d files; dropped %d windows with <= %d "
             "full pedestrians and %d partial pedestrian instances",
             self.split, split, stats.windows, stats.targets, len(files), stats.dropped_windows_few_peds,
-            self.min_ped, stats.dropped_partial_peds,
+            self.windows.min_ped, stats.dropped_partial_peds,
         )
         return samples
 
@@ -276,7 +272,6 @@ class EthUcyDataModule(SceneDataModule):
         cache_dir: str | Path | None = None,
         **loader_options: Any,
     ) -> None:
-        source = EthUcySource(
-            root, split, int(windows["obs_len"]), int(windows["pred_len"]), skip, min_ped, context_agents, cache_dir
-        )
+        settings = EthUcyWindows(int(windows["obs_len"]), int(windows["pred_len"]), skip, min_ped, context_agents)
+        source = EthUcySource(root, split, settings, cache_dir)
         super().__init__(source, windows=windows, **loader_options)

@@ -83,6 +83,7 @@ from torch import Tensor, nn
 from torch_geometric.utils import scatter, softmax
 
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.models.agent_graph import disjoint_copies
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import mlp, rows
 
@@ -95,12 +96,6 @@ def gumbel_edge_sample(logits: Tensor, tau: float, hard: bool, noise: bool = Tru
     if not noise:
         return F.one_hot(logits.argmax(-1), logits.shape[-1]).to(logits.dtype)
     return F.gumbel_softmax(logits, tau=tau, hard=hard, dim=-1)
-
-
-def replicate_edges(edges: Tensor, copies: int, num_nodes: int) -> Tensor:
-    """The edges of ``copies`` disjoint copies of a graph of ``num_nodes`` nodes: [2, copies·E]."""
-    shift = num_nodes * torch.arange(copies, device=edges.device)
-    return (edges[:, None] + shift[:, None]).flatten(1)
 
 
 class InteractionEncoder(nn.Module):
@@ -234,7 +229,7 @@ class EvolveGraph(ForecastModel):
         copies, num_agents = mode.shape
         history, logits, edge_state, node_state, _ = initial
         kls = [self._edge_kl(logits)]
-        edges = replicate_edges(batch.edge_index_aa, copies, num_agents)
+        edges = disjoint_copies(batch.edge_index_aa, copies, num_agents)
         agent_type = batch.agent_type.repeat(copies)
         history, node_state = history.repeat(copies, 1), node_state.repeat(copies, 1)
         logits, edge_state = logits.repeat(copies, 1), edge_state.repeat(copies, 1)

@@ -113,7 +113,7 @@ from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.layers import mlp
-from loki_exp.models.scene_graph import scene_pairs
+from loki_exp.models.agent_graph import scene_pairs
 
 log = logging.getLogger(__name__)
 

@@ -55,6 +55,7 @@ from torch import Tensor
 from torch_geometric.utils import scatter, softmax
 
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.models.agent_graph import disjoint_copies, scene_pairs
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.layers import mlp, rows
@@ -75,33 +76,13 @@ def fill_invalid_frames(pos: Tensor, valid: Tensor) -> Tensor:
     return pos.gather(1, source[..., None].expand_as(pos))
 
 
-def same_scene_pairs(scene: Tensor) -> tuple[Tensor, Tensor]:
-    """All ordered (sender j, receiver i) pairs of agents in the same scene, self pairs included.
-
-    ``scene`` must be sorted (collate_scenes concatenates scenes in order); the pairs are generated
-    per scene from the counts, so the cost is Σ n_s², never A².
-    """
-    if scene.numel() and bool((scene[1:] < scene[:-1]).any()):
-        raise ValueError("batch.scene must be sorted (agents of one scene contiguous)")
-    _, counts = torch.unique_consecutive(scene, return_counts=True)
-    starts = torch.cumsum(counts, 0) - counts
-    per_agent = counts.repeat_interleave(counts)  # partners of each agent (its scene's size)
-    agent_start = starts.repeat_interleave(counts)
-    receiver = torch.arange(scene.numel(), device=scene.device).repeat_interleave(per_agent)
-    offset_in_block = torch.arange(receiver.numel(), device=scene.device) - (
-        torch.cumsum(per_agent, 0) - per_agent
-    ).repeat_interleave(per_agent)
-    sender = agent_start.repeat_interleave(per_agent) + offset_in_block
-    return sender, receiver
-
-
 def social_mask_edges(obs_pos: Tensor, obs_valid: Tensor, scene: Tensor, radius: float) -> Tensor:
     """[2, E] (sender, receiver) edges of PECNet's social mask; every agent keeps its self edge.
 
     Two agents of the same scene are neighbours when they come within ``radius`` at some observed
     frame where both are valid.
     """
-    sender, receiver = same_scene_pairs(scene)
+    receiver, sender = scene_pairs(scene, include_self=True)
     both = obs_valid[sender] & obs_valid[receiver]
     dist = (obs_pos[sender] - obs_pos[receiver]).norm(dim=-1).masked_fill(~both, float("inf"))
     keep = (dist.min(dim=1).values <= radius) | (sender == receiver)
@@ -222,8 +203,7 @@ class PECNet(ForecastModel):
         endpoints = self.endpoint_cvae.sample(past_feat, num_samples, sigma)  # [K, A, 2]
         num_agents = batch.num_agents
         edges = social_mask_edges(batch.obs_pos, batch.obs_valid, batch.scene, self.social_radius)
-        # the K samples are K disjoint copies of the graph, decoded in one pass
-        edges_k = (edges[:, None] + num_agents * torch.arange(num_samples, device=edges.device)[:, None]).flatten(1)
+        edges_k = disjoint_copies(edges, num_samples, num_agents)  # the K samples decoded in one pass
         way_points = self._way_points(
             past_feat.repeat(num_samples, 1), endpoints.flatten(0, 1), initial_pos.repeat(num_samples, 1), edges_k
         ).view(num_samples, num_agents, self.pred_len - 1, 2)

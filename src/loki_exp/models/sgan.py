@@ -40,7 +40,8 @@ from torch.optim import Optimizer
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import mlp, rows
-from loki_exp.models.scene_graph import masked_displacements, scene_pairs
+from loki_exp.data.kinematics import masked_displacements
+from loki_exp.models.agent_graph import scene_pairs
 
 NOISE_MIX = ("global", "ped")
 

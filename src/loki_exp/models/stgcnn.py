@@ -45,7 +45,8 @@ from torch import Tensor, nn
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import rows
-from loki_exp.models.scene_graph import masked_displacements, scene_pairs
+from loki_exp.data.kinematics import masked_displacements
+from loki_exp.models.agent_graph import scene_pairs
 
 GRAPHS = ("velocity_laplacian", "position_adjacency")
 

@@ -1,8 +1,8 @@
 """The benchmark's statistics next to the paper's (Table 1 and the supplement's label-count table).
 
 The paper numbers are the published ones (Girase et al., ICCV 2021): 644 scenarios, 21.6 agents per
-frame, and the instance counts of each vehicle state and pedestrian action. Ours are counted from the
-reader's tracks table, so both sides use the same definitions as ``python -m loki_exp.data stats``.
+frame, and the instance counts of each vehicle state and pedestrian action. Ours are the numbers of
+``python -m loki_exp.data stats`` (:mod:`loki_exp.data.stats`), computed from the same reader tables.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import pandas as pd
 
 from loki_exp.data import schema
 from loki_exp.data.loki import load_scenes
+from loki_exp.data.stats import label_counts, table1_row
 
 PAPER_SCENARIOS = 644
 PAPER_AGENTS_PER_FRAME = 21.6
@@ -33,15 +34,26 @@ def _shares(counts: pd.Series, vocabulary: tuple[str, ...]) -> pd.Series:
     return 100.0 * counts / max(int(counts.sum()), 1)
 
 
+def _instances(labels: pd.DataFrame, category: str) -> pd.Series:
+    """Instances per label of one category of :func:`~loki_exp.data.stats.label_counts`."""
+    return labels[labels["category"] == category].set_index("label")["instances"]
+
+
 def comparison(root: str | Path) -> pd.DataFrame:
-    """Rows (group, quantity, ours, paper); shares in percent of the group's boxes."""
+    """Rows (group, quantity, ours, paper); shares in percent of the group's boxes.
+
+    Ours come from :mod:`loki_exp.data.stats` (the Table 1 row and the label counts), so this
+    comparison and ``python -m loki_exp.data stats`` are one statistics path.
+    """
     tables = load_scenes(root)
     tracks, frames = tables.tracks, tables.frames
+    row = table1_row(tables).iloc[0]
+    labels = label_counts(tables)
     seconds = frames.groupby("scenario")["t"].max() + 0.2  # a scenario of n frames lasts n / 5 Hz
     rows = [
-        ("dataset", "scenarios", frames["scenario"].nunique(), PAPER_SCENARIOS),
+        ("dataset", "scenarios", row["# scenarios"], PAPER_SCENARIOS),
         ("dataset", "mean scenario length (s)", seconds.mean(), PAPER_MEAN_SCENARIO_SECONDS),
-        ("dataset", "agents per frame", len(tracks) / len(frames), PAPER_AGENTS_PER_FRAME),
+        ("dataset", "agents per frame", row["avg agents per frame"], PAPER_AGENTS_PER_FRAME),
     ]
     paper_vehicles = sum(PAPER_VEHICLE_STATES.values())
     paper_people = sum(PAPER_PEDESTRIAN_ACTIONS.values())
@@ -52,12 +64,14 @@ def comparison(root: str | Path) -> pd.DataFrame:
                  100.0 * paper_people / (paper_vehicles + paper_people)))
     for name, share in _shares(tracks["agent_class"].value_counts(), schema.AGENT_CLASSES).items():
         rows.append(("class mix (% of boxes)", name, share, float("nan")))  # the paper gives no per-class counts
-    ours = _shares(tracks.loc[is_vehicle, "action"].value_counts(), schema.VEHICLE_STATES)
-    paper = _shares(pd.Series(PAPER_VEHICLE_STATES), schema.VEHICLE_STATES)
-    rows += [("vehicle state (% of vehicle boxes)", k, ours[k], paper[k]) for k in schema.VEHICLE_STATES]
-    ours = _shares(tracks.loc[~is_vehicle, "action"].value_counts(), schema.PEDESTRIAN_ACTIONS)
-    paper = _shares(pd.Series(PAPER_PEDESTRIAN_ACTIONS), schema.PEDESTRIAN_ACTIONS)
-    rows += [("pedestrian action (% of pedestrian boxes)", k, ours[k], paper[k]) for k in schema.PEDESTRIAN_ACTIONS]
+    for category, group, vocabulary, published in (
+        ("vehicle state", "vehicle state (% of vehicle boxes)", schema.VEHICLE_STATES, PAPER_VEHICLE_STATES),
+        ("pedestrian action", "pedestrian action (% of pedestrian boxes)", schema.PEDESTRIAN_ACTIONS,
+         PAPER_PEDESTRIAN_ACTIONS),
+    ):
+        ours = _shares(_instances(labels, category), vocabulary)
+        paper = _shares(pd.Series(published), vocabulary)
+        rows += [(group, k, ours[k], paper[k]) for k in vocabulary]
     return pd.DataFrame(rows, columns=["group", "quantity", "ours", "paper"])
 
 
