@@ -1,6 +1,7 @@
 """The batch contract: collation offsets, velocities from the past only, and graph edges."""
 
 import numpy as np
+import pytest
 import torch
 
 from loki_exp.data.graph import scene_edges
@@ -25,3 +26,26 @@ def test_collate_offsets_edges_per_scene():
     assert torch.equal(batch.road_scene[r_send], batch.scene[r_recv])
     dist = (batch.last_obs_pos[send] - batch.last_obs_pos[recv]).norm(dim=-1)
     assert bool((dist <= 20.0).all())
+
+
+def test_batch_invariants_are_checked_where_the_batch_is_made():
+    batch = make_batch(seed=0, num_scenes=2)
+    vehicle = int((batch.agent_type == 0).nonzero()[0])
+    pedestrian = int((batch.agent_type == 1).nonzero()[0])
+    intents = batch.fut_intent.clone()
+    intents[vehicle, 0] = 7  # the last vehicle class: allowed
+    batch.replace(fut_intent=intents)
+    intents[pedestrian, 0] = 5  # one past the pedestrian vocabulary
+    with pytest.raises(ValueError, match=r"fut_intent of pedestrians must be in \[-1, 5\), got \[5\]"):
+        batch.replace(fut_intent=intents)
+    with pytest.raises(ValueError, match=r"agent_class must be in \[0, 8\), got \[8\]"):
+        batch.replace(agent_class=torch.full_like(batch.agent_class, 8))
+    cross = torch.tensor([[0], [batch.num_agents - 1]])  # agent of scene 0 -> agent of scene 1
+    with pytest.raises(ValueError, match="edge_index_aa joins nodes of different scenes"):
+        batch.replace(edge_index_aa=cross)
+    with pytest.raises(ValueError, match="edge_index_ra has node indices out of range"):
+        batch.replace(edge_index_ra=torch.tensor([[batch.road_pos.shape[0]], [0]]))
+    valid = batch.obs_valid.clone()
+    valid[0] = False
+    with pytest.raises(ValueError, match="at least one valid observed frame"):
+        batch.replace(obs_valid=valid)

@@ -35,13 +35,6 @@ def test_gumbel_edge_samples_are_one_hot_in_hard_mode() -> None:
     assert argmax.argmax(-1).tolist() == logits.argmax(-1).tolist()
 
 
-def test_rejects_edges_across_scenes() -> None:
-    b = batch()
-    bad = torch.tensor([[0], [b.num_agents - 1]])  # agent of scene 0 -> agent of scene 1
-    with pytest.raises(ValueError, match="different scenes"):
-        small_evolvegraph().predict(b.replace(edge_index_aa=bad), 1)
-
-
 def test_samples_distinct_and_n1_deterministic() -> None:
     torch.manual_seed(0)
     model = small_evolvegraph()

@@ -30,8 +30,6 @@ def test_fill_invalid_frames_hand_case() -> None:
     valid = torch.tensor([[False, True, False, True]])
     filled = fill_invalid_frames(pos, valid)
     assert filled[0, :, 0].tolist() == [1.0, 1.0, 1.0, 3.0]  # leading -> first valid, gap -> last valid
-    with pytest.raises(ValueError, match="at least one valid"):
-        fill_invalid_frames(pos, torch.zeros_like(valid))
 
 
 def test_social_mask_hand_case() -> None:

@@ -17,6 +17,9 @@ Conventions (all datasets):
 * intentions: ``fut_intent[a, k]`` is the class (in the agent's own type vocabulary,
   :mod:`loki_exp.data.schema`) of the action ``q`` frames after future frame k, or
   :data:`~loki_exp.data.schema.IGNORE_INTENT`.
+
+These invariants are checked once, where a batch is made (:meth:`SceneBatch.__post_init__`), so no
+model re-checks them on every forward.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from loki_exp.data import schema
 from loki_exp.data.kinematics import backward_velocity
 
 
@@ -90,6 +94,11 @@ class SceneBatch:
     num_scenes: int
     dt: float
 
+    def __post_init__(self) -> None:
+        problems = batch_problems(self)
+        if problems:
+            raise ValueError(f"invalid SceneBatch: {'; '.join(problems)}")
+
     @property
     def num_agents(self) -> int:
         return int(self.obs_pos.shape[0])
@@ -120,6 +129,39 @@ class SceneBatch:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
         return SceneBatch(**values)
+
+
+def _outside(values: Tensor, low: int, high: int) -> list[int]:
+    """The distinct values of ``values`` outside [low, high), for the message."""
+    bad = values[(values < low) | (values >= high)]
+    return bad.unique().tolist() if bad.numel() else []
+
+
+def batch_problems(batch: SceneBatch) -> list[str]:
+    """What breaks the module docstring's invariants: class indices and intention labels in their
+    vocabularies, scene indices in range, edges inside one scene, an observed frame for every agent."""
+    problems = []
+    ranges = {"agent_type": (batch.agent_type, len(schema.AGENT_TYPES)),
+              "agent_class": (batch.agent_class, len(schema.AGENT_CLASSES)),
+              "scene": (batch.scene, batch.num_scenes), "road_scene": (batch.road_scene, batch.num_scenes)}
+    for name, (values, high) in ranges.items():
+        if bad := _outside(values, 0, high):
+            problems.append(f"{name} must be in [0, {high}), got {bad}")
+    for agent_type, classes in ((schema.VEHICLE, schema.NUM_VEHICLE_INTENTS),
+                                (schema.PEDESTRIAN, schema.NUM_PEDESTRIAN_INTENTS)):
+        if bad := _outside(batch.fut_intent[batch.agent_type == agent_type], schema.IGNORE_INTENT, classes):
+            problems.append(f"fut_intent of {schema.AGENT_TYPES[agent_type]}s must be in "
+                            f"[{schema.IGNORE_INTENT}, {classes}), got {bad}")
+    num_agents, num_roads = batch.num_agents, int(batch.road_pos.shape[0])
+    for name, edges, senders, sender_scene in (("edge_index_aa", batch.edge_index_aa, num_agents, batch.scene),
+                                               ("edge_index_ra", batch.edge_index_ra, num_roads, batch.road_scene)):
+        if _outside(edges[0], 0, senders) or _outside(edges[1], 0, num_agents):
+            problems.append(f"{name} has node indices out of range")
+        elif edges.numel() and bool((sender_scene[edges[0]] != batch.scene[edges[1]]).any()):
+            problems.append(f"{name} joins nodes of different scenes")
+    if num_agents and not bool(batch.obs_valid.any(dim=1).all()):
+        problems.append("every agent needs at least one valid observed frame")
+    return problems
 
 
 @dataclass

@@ -211,8 +211,6 @@ class EvolveGraph(ForecastModel):
         """Static encoding of the observation graph: (history [A, H], logits [E, L], edge state
         [E, H], node states v² [A, H], mode log-weights log π [A, M])."""
         edges = batch.edge_index_aa
-        if edges.numel() and bool((batch.scene[edges[0]] != batch.scene[edges[1]]).any()):
-            raise ValueError("edge_index_aa joins agents of different scenes")
         history = self._encode_history(batch)
         relative = self._relative(batch.last_obs_pos, batch.obs_vel[:, -1] * batch.dt, edges)
         logits, edge_state, v2 = self.interaction(self._nodes(history, batch.agent_type), relative, edges, None)

@@ -64,11 +64,9 @@ from loki_exp.models.layers import mlp, rows
 def fill_invalid_frames(pos: Tensor, valid: Tensor) -> Tensor:
     """Positions [A, T, 2] with each invalid frame replaced by the last valid one before it.
 
-    Frames before an agent's first valid frame take that first valid position. Every agent must have
-    at least one valid frame.
+    Frames before an agent's first valid frame take that first valid position. Every agent has at
+    least one valid frame (a SceneBatch invariant, checked where the batch is made).
     """
-    if not bool(valid.any(dim=1).all()):
-        raise ValueError("every agent needs at least one valid observed frame")
     steps = torch.arange(pos.shape[1], device=pos.device).expand_as(valid)
     last_valid = torch.where(valid, steps, -1).cummax(dim=1).values
     first_valid = torch.where(valid, steps, pos.shape[1]).min(dim=1, keepdim=True).values
