@@ -280,11 +280,12 @@ def test_source_with_split_file(root: Path, tmp_path: Path) -> None:
 
 
 def test_data_config_builds_the_loki_data_module(root: Path, tmp_path: Path) -> None:
-    cfg = OmegaConf.load(CONF)
+    cfg = OmegaConf.create({"data": OmegaConf.load(CONF), "paths": {"cache_dir": str(tmp_path / "cache")}})
     with pytest.raises(Exception, match="Missing mandatory value"):
-        _ = cfg.root
-    cfg.root, cfg.cache_dir = str(root), str(tmp_path / "cache")
-    module = instantiate(cfg)
+        _ = cfg.data.source.root
+    cfg.data.root = str(root)
+    module = instantiate(cfg.data)
     assert isinstance(module, SceneDataModule) and module.batch_size == 32 and LOKI_SPLITS == SPLITS
-    assert module.source.windows == WindowConfig(**OmegaConf.to_container(cfg.windows))
+    assert isinstance(module.source, LokiSource) and module.source.root == root
+    assert module.source.windows == WindowConfig(**OmegaConf.to_container(cfg.data.windows))
     assert len(module.source.load("test")) + len(module.source.load("val")) + len(module.source.load("train")) == 8

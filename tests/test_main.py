@@ -49,7 +49,7 @@ def test_debug_smoke_limits_survive_every_experiment(experiment: str) -> None:
     """`+experiment=` is applied after debug: an experiment file must not undo the smoke limits."""
     cfg = composed(f"+experiment={experiment}", "debug=smoke")
     assert cfg.trainer.max_epochs == 1 and cfg.trainer.limit_train_batches == 3
-    if cfg.data._target_ == "loki_exp.data.datamodule.SceneDataModule":  # smoke's tiny data is synth's
+    if cfg.data.source._target_ == "loki_exp.data.sumo.source.SynthSource":  # smoke's tiny data is synth's
         assert cfg.data.batch_size == 4 and cfg.data.limit_samples == 16
     assert composed(f"+experiment={experiment}", "epochs=7").trainer.max_epochs == 7
 

@@ -1,10 +1,15 @@
 # The real LOKI release (or any LOKI-format folder): `python -m loki_exp data=loki data.root=/path/to/LOKI`.
 # Format: ../shared/reference/loki_format.md; reader and checks: docs/loki_data.md.
-# Source: loki_exp.data.loki.LokiSource (read, seeded scenario split, windows, cache), built by loki_datamodule.
-_target_: loki_exp.data.loki.loki_datamodule
+# Source: loki_exp.data.loki.LokiSource (read, seeded scenario split, windows, cache).
+_target_: loki_exp.data.datamodule.SceneDataModule
+source:
+  _target_: loki_exp.data.loki.LokiSource
+  root: ${data.root}
+  windows: ${data.windows}
+  cache_dir: ${paths.cache_dir}
+  split_file: ${data.split_file}
 root: ???  # folder of scenario_NNN sub-folders (required)
 split_file: null  # optional JSON {"train": [...], "val": [...], "test": [...]}; else a seeded scenario split
-cache_dir: ${paths.cache_dir}
 windows:
   obs_len: 15  # 3 s at 5 Hz
   pred_len: 25  # 5 s

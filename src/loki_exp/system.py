@@ -21,6 +21,7 @@ from torch import Tensor
 from torch.optim import Optimizer
 
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.data.datamodule import SceneDataModule
 from loki_exp.metric_keys import best_of_names, check_protocols, metric_key, qualify
 from loki_exp.metrics import PROTOCOLS, ForecastMetrics
 from loki_exp.models.base import ForecastModel
@@ -87,16 +88,13 @@ class ForecastSystem(L.LightningModule):
         Runs before a checkpoint is restored, so a resumed run keeps the checkpoint's statistics.
         """
         datamodule = self.trainer.datamodule if self._trainer is not None else None
-        samples = getattr(datamodule, "samples", {}) if datamodule is not None else {}
+        if (self.metrics is None or stage == "fit") and not isinstance(datamodule, SceneDataModule):
+            raise RuntimeError("ForecastSystem needs a SceneDataModule (trainer.fit(system, datamodule=...)) to "
+                               "size its metrics (or horizon=) and to fit the model's data statistics")
         if self.metrics is None:
-            split = next((s for s in ("train", "val", "test") if samples.get(s)), None)
-            if split is None:
-                raise RuntimeError("ForecastSystem needs a data module with samples (or horizon=) to size its metrics")
-            self._build_metrics(int(samples[split][0].fut_pos.shape[1]))
+            self._build_metrics(datamodule.future_length())
         if stage == "fit":
-            if not samples.get("train"):
-                raise RuntimeError("fit needs datamodule.samples['train']; is the data module a SceneDataModule?")
-            self.model.fit_data_statistics(samples["train"])
+            self.model.fit_data_statistics(datamodule.training_samples())
 
     def transfer_batch_to_device(self, batch: SceneBatch, device: torch.device, dataloader_idx: int) -> SceneBatch:
         return batch.to(device)

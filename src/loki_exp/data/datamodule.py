@@ -1,16 +1,18 @@
 """The Lightning data module every dataset goes through.
 
 A dataset is a :class:`SampleSource` (LOKI reader + windows, the SUMO benchmark, ETH/UCY) that turns
-its files into :class:`~loki_exp.data.batch.SceneSample` lists per split. The data module only
-batches them: one scene graph per batch (:func:`~loki_exp.data.batch.collate_scenes`), and, for
-training, a sampler that draws windows with rare manoeuvres more often (``oversample``).
+its files into :class:`~loki_exp.data.batch.SceneSample` lists per split; every data config builds
+a :class:`SceneDataModule` given its source (``data.source``). The data module only batches them:
+one scene graph per batch (:func:`~loki_exp.data.batch.collate_scenes`), and, for training, a
+sampler that draws windows with rare manoeuvres more often (``oversample``). It is also the one
+place models get data statistics from (:meth:`SceneDataModule.training_samples`).
 """
 
 from __future__ import annotations
 
 import logging
 from functools import partial
-from typing import Any, Mapping, Protocol, Sequence
+from typing import Any, Protocol, Sequence
 
 import lightning as L
 import torch
@@ -75,7 +77,7 @@ class SceneDataModule(L.LightningDataModule):
         num_workers: int = 0,
         limit_samples: int | None = None,
         seed: int = 0,
-        windows: Mapping[str, Any] | None = None,
+        **settings: Any,
     ) -> None:
         super().__init__()
         self.source = source
@@ -86,8 +88,9 @@ class SceneDataModule(L.LightningDataModule):
         self.num_workers = num_workers
         self.limit_samples = limit_samples
         self.seed = seed
-        # ``windows`` (data.windows) is accepted so the data config can hold the window settings the
-        # source was built with next to the loader options; the models read them from the config.
+        # ``settings``: the data config's own keys that its source interpolates (``data.windows``,
+        # ``data.root``, ``data.split``), top-level so that overrides and model configs stay short
+        # (``data.split=eth``, ``${data.windows.obs_len}``); the data module does not read them.
         self.samples: dict[str, list[SceneSample]] = {}
 
     def setup(self, stage: str | None = None) -> None:
@@ -106,6 +109,22 @@ class SceneDataModule(L.LightningDataModule):
             self.samples[split] = samples
             targets = sum(int(s.is_target.sum()) for s in samples)
             log.info("split %s: %d windows, %d target agents", split, len(samples), targets)
+
+    # ------------------------------------------------------------- the data-statistics hook
+    def training_samples(self) -> Sequence[SceneSample]:
+        """The training windows, for :meth:`~loki_exp.models.base.ForecastModel.fit_data_statistics`
+        (called by :meth:`~loki_exp.system.ForecastSystem.setup`): the one way a model sees data
+        outside a batch. Needs :meth:`setup` first."""
+        if not self.samples.get("train"):
+            raise RuntimeError(f"{type(self).__name__} has no training samples; call setup() first")
+        return self.samples["train"]
+
+    def future_length(self) -> int:
+        """Future frames per window (the metrics' horizon), from the first split set up."""
+        split = next((s for s in SPLITS if self.samples.get(s)), None)
+        if split is None:
+            raise RuntimeError(f"{type(self).__name__} has no samples; call setup() first")
+        return int(self.samples[split][0].fut_pos.shape[1])
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         samples: Sequence[SceneSample] = self.samples[split]

@@ -33,7 +33,6 @@ import pandas as pd
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneSample
 from loki_exp.data.cache import cached, file_fingerprints
-from loki_exp.data.datamodule import SceneDataModule
 from loki_exp.data.errors import DataFormatError, read_utf8
 from loki_exp.data.schema import ETHUCY_SPLITS
 
@@ -214,14 +213,14 @@ class EthUcySource:
     """SampleSource of one leave-one-scene-out split (``eth``, ``hotel``, ``univ``, ``zara1``, ``zara2``)."""
 
     def __init__(
-        self, root: str | Path, split: str, windows: EthUcyWindows = EthUcyWindows(),
+        self, root: str | Path, split: str, windows: EthUcyWindows | Mapping[str, Any] = EthUcyWindows(),
         cache_dir: str | Path | None = None,
     ) -> None:
         if split not in ETHUCY_SPLITS:
             raise ValueError(f"unknown ETH/UCY split {split!r}; expected one of {ETHUCY_SPLITS}")
         self.root = Path(root)
         self.split = split
-        self.windows = windows
+        self.windows = windows if isinstance(windows, EthUcyWindows) else EthUcyWindows(**windows)
         self.cache_dir = None if cache_dir is None else Path(cache_dir)
 
     def files(self, part: str) -> list[Path]:
@@ -255,23 +254,3 @@ class EthUcySource:
             self.windows.min_ped, stats.dropped_partial_peds,
         )
         return samples
-
-
-class EthUcyDataModule(SceneDataModule):
-    """The data module of ``data=ethucy``: an :class:`EthUcySource` built from flat config keys, so
-    that ``data.split=eth`` and ``data.windows.*`` (read by the models) are top-level."""
-
-    def __init__(
-        self,
-        root: str | Path,
-        split: str,
-        windows: Mapping[str, int],
-        skip: int = 1,
-        min_ped: int = 1,
-        context_agents: bool = False,
-        cache_dir: str | Path | None = None,
-        **loader_options: Any,
-    ) -> None:
-        settings = EthUcyWindows(int(windows["obs_len"]), int(windows["pred_len"]), skip, min_ped, context_agents)
-        source = EthUcySource(root, split, settings, cache_dir)
-        super().__init__(source, windows=windows, **loader_options)
