@@ -102,105 +102,188 @@ def _relative_position(agent_edge: str, agent_lane: int, ego_edge: str, ego_lane
     return f"{'l' if toward_left else 'r'}{abs(delta)}"
 
 
-def write_scenario(folder: Path, rec: LabelledRecording, window: Window, preset: Preset,
-                   seed: int) -> WrittenScenario:
-    """Write one scenario folder (which must not exist yet)."""
-    rng = np.random.default_rng(seed)
-    ids = random.Random(seed)
-    folder.mkdir(parents=True, exist_ok=False)
+@dataclass
+class EgoPoses:
+    """The ego at each frame of a window: SUMO-plane position, and its pose in the odometry frame."""
+
+    plane: PlaneTransform  # SUMO plane -> this scenario's odometry frame
+    xy: np.ndarray  # [n, 2] SUMO plane
+    translation: np.ndarray  # [n, 3] odometry x, y, z
+    roll: np.ndarray  # [n]
+    pitch: np.ndarray  # [n]
+    yaw: np.ndarray  # [n]
+    rotation: np.ndarray  # [n, 3, 3] ego -> odometry
+    edge: np.ndarray  # [n] SUMO edge (for relative positions and the signal ahead)
+    lane_index: np.ndarray  # [n]
+
+
+@dataclass
+class AgentBoxes:
+    """Every agent within LiDAR range of the ego, one entry per (frame, agent), as its sensors see it:
+    noisy ego-frame boxes, the camera's 2D boxes and visibility, and the lane flags it annotates."""
+
+    rows: pd.DataFrame  # the recording's rows (LabelledRecording.agents columns)
+    frame: np.ndarray  # [m] frame index in the window
+    track_ids: dict[str, str]  # SUMO id -> UUID
+    dims: np.ndarray  # [m, 3] dim_x (width), dim_y (length), dim_z (height), jittered per track
+    pos: np.ndarray  # [m, 3] ego frame, with position noise
+    yaw: np.ndarray  # [m] box yaw in the ego frame, with noise, wrapped to [-pi, pi)
+    visible: np.ndarray  # [m] in the camera's view with a 2D box of more than a pixel
+    boxes2d: np.ndarray  # [m, 4]
+    lane_flags: np.ndarray  # [m, 6] 1/0 for visible vehicles, 0 for visible persons, -1 unseen
+
+
+@dataclass
+class Observation:
+    """What the ego's sensors record of a window, before anything is written."""
+
+    ego: EgoPoses
+    agents: AgentBoxes
+    road_ids: list[str]  # UUID of each road entrance/exit marker
+    road_xy: np.ndarray  # [r, 2] odometry frame
+    destination_xy: np.ndarray  # [m, 2] odometry frame, per agent entry (used where dest_run >= 0)
+
+
+def _ego_poses(rec: LabelledRecording, window: Window, preset: Preset, rng: np.random.Generator) -> EgoPoses:
+    """The ego's track in a random odometry frame, with the body's height, roll and pitch motion."""
     steps = np.arange(window.first, window.last + 1)
-    n = len(steps)
     ego = rec.egos.loc[window.ego].loc[steps]
-    ego_xy = ego[["x", "y"]].to_numpy()
-    plane: PlaneTransform = odometry_origin(rng, ego_xy[0], float(ego["heading"].iloc[0]), preset.ego)
-    ego_od = plane.points(ego_xy)
-    ego_yaw = plane.headings(ego["heading"].to_numpy())
-    body = body_motion(rng, n, rec.step_length, preset.ego)
-    pose_t = np.column_stack([ego_od, body[:, 0]])
-    pose_r = rotation_zyx(body[:, 1], body[:, 2], ego_yaw)
+    xy = ego[["x", "y"]].to_numpy()
+    plane: PlaneTransform = odometry_origin(rng, xy[0], float(ego["heading"].iloc[0]), preset.ego)
+    yaw = plane.headings(ego["heading"].to_numpy())
+    body = body_motion(rng, len(steps), rec.step_length, preset.ego)  # z, roll, pitch
+    return EgoPoses(plane=plane, xy=xy, translation=np.column_stack([plane.points(xy), body[:, 0]]),
+                    roll=body[:, 1], pitch=body[:, 2], yaw=yaw, rotation=rotation_zyx(body[:, 1], body[:, 2], yaw),
+                    edge=ego["edge"].to_numpy(), lane_index=ego["lane_index"].to_numpy())
 
-    # agents within LiDAR range of the ego at each frame
-    a = rec.agents
-    lo, hi = np.searchsorted(a["step"].to_numpy(), [window.first, window.last + 1])
-    a = a.iloc[lo:hi]
-    a = a[a["id"] != window.ego]
-    k = (a["step"].to_numpy() - window.first).astype(int)
-    near = np.hypot(a["x"].to_numpy() - ego_xy[k, 0], a["y"].to_numpy() - ego_xy[k, 1]) <= preset.lidar_range
-    a, k = a[near], k[near]
 
-    track_ids = {sid: _uuid(ids) for sid in sorted(set(a["id"]))}
+def _agent_boxes(rec: LabelledRecording, window: Window, preset: Preset, ego: EgoPoses,
+                 rng: np.random.Generator, ids: random.Random) -> AgentBoxes:
+    """The other agents within LiDAR range at each frame, boxed and seen as the ego's sensors do."""
+    agents = rec.agents
+    lo, hi = np.searchsorted(agents["step"].to_numpy(), [window.first, window.last + 1])
+    agents = agents.iloc[lo:hi]
+    agents = agents[agents["id"] != window.ego]
+    frame = (agents["step"].to_numpy() - window.first).astype(int)
+    near = np.hypot(agents["x"].to_numpy() - ego.xy[frame, 0],
+                    agents["y"].to_numpy() - ego.xy[frame, 1]) <= preset.lidar_range
+    agents, frame = agents[near], frame[near]
+
+    track_ids = {sid: _uuid(ids) for sid in sorted(set(agents["id"]))}
     jitter = {sid: 1.0 + rng.normal(0.0, preset.ego.size_jitter, 3) for sid in sorted(track_ids)}
-    dims_type = np.array([[ALL_TYPES[t].width, ALL_TYPES[t].length, ALL_TYPES[t].height] for t in a["type"]])
-    dims = dims_type.reshape(-1, 3) * np.array([jitter[s] for s in a["id"]]).reshape(-1, 3)
-    world = np.column_stack([plane.points(a[["x", "y"]].to_numpy()), 0.5 * dims[:, 2]])
-    pos = to_ego_frame(world, pose_t[k], pose_r[k]) + rng.normal(0.0, preset.ego.position_noise, world.shape)
-    yaw = box_yaw(plane.headings(a["heading"].to_numpy()), ego_yaw[k]) + rng.normal(0.0, preset.ego.yaw_noise, len(a))
+    type_dims = np.array([[ALL_TYPES[t].width, ALL_TYPES[t].length, ALL_TYPES[t].height] for t in agents["type"]])
+    dims = type_dims.reshape(-1, 3) * np.array([jitter[s] for s in agents["id"]]).reshape(-1, 3)
+    world = np.column_stack([ego.plane.points(agents[["x", "y"]].to_numpy()), 0.5 * dims[:, 2]])
+    pos = (to_ego_frame(world, ego.translation[frame], ego.rotation[frame])
+           + rng.normal(0.0, preset.ego.position_noise, world.shape))
+    yaw = (box_yaw(ego.plane.headings(agents["heading"].to_numpy()), ego.yaw[frame])
+           + rng.normal(0.0, preset.ego.yaw_noise, len(agents)))
     yaw = np.mod(yaw + np.pi, 2 * np.pi) - np.pi
     visible = camera.in_view(pos, preset.camera_range)
     boxes2d = camera.project_boxes(pos, dims, yaw)
     visible &= (boxes2d[:, 2] > 1.0) & (boxes2d[:, 3] > 1.0)
-    is_vehicle = a["is_vehicle"].to_numpy()
-    flags = np.where(visible[:, None], np.where(is_vehicle[:, None], a[LANE_COLUMNS].to_numpy(), 0), -1)
+    is_vehicle = agents["is_vehicle"].to_numpy()
+    flags = np.where(visible[:, None], np.where(is_vehicle[:, None], agents[LANE_COLUMNS].to_numpy(), 0), -1)
+    return AgentBoxes(rows=agents, frame=frame, track_ids=track_ids, dims=dims, pos=pos, yaw=yaw, visible=visible,
+                      boxes2d=boxes2d, lane_flags=flags)
 
-    # markers: road entrances/exits of this scene, destinations of waiting/stopped pedestrians
-    roads = road_entrances_exits(rec.net, ego_xy, preset.scene_radius)
+
+def observe(rec: LabelledRecording, window: Window, preset: Preset, seed: int) -> tuple[Observation, random.Random]:
+    """Everything the files of one window hold, drawn from ``seed``; the second value is the UUID
+    generator, whose later draws (destinations, traffic lights) :func:`write_scenario` makes in frame order."""
+    rng = np.random.default_rng(seed)
+    ids = random.Random(seed)
+    ego = _ego_poses(rec, window, preset, rng)
+    agents = _agent_boxes(rec, window, preset, ego, rng, ids)
+    roads = road_entrances_exits(rec.net, ego.xy, preset.scene_radius)  # the scene's road entrances/exits
     road_ids = [_uuid(ids) for _ in range(len(roads))]
-    road_od = plane.points(roads) if len(roads) else np.zeros((0, 2))
-    dest_ids: dict[tuple[str, int], str] = {}
-    light_ids: dict[tuple[str, str], str] = {}
-    dest_runs = a["dest_run"].to_numpy()
-    dest_od = plane.points(a[["dest_x", "dest_y"]].to_numpy())
+    observation = Observation(
+        ego=ego, agents=agents, road_ids=road_ids,
+        road_xy=ego.plane.points(roads) if len(roads) else np.zeros((0, 2)),
+        destination_xy=ego.plane.points(agents.rows[["dest_x", "dest_y"]].to_numpy()),
+    )
+    return observation, ids
 
-    ego_edge, ego_lane = ego["edge"].to_numpy(), ego["lane_index"].to_numpy()
-    agent_edge, agent_lane = a["edge"].to_numpy(), a["lane_index"].to_numpy()
-    sumo_ids, types = a["id"].to_numpy(), a["type"].to_numpy()
-    states, actions = a["vehicle_state"].to_numpy(), a["intended_actions"].to_numpy()
-    rows_of_frame = pd.Series(np.arange(len(a))).groupby(k).indices
-    for f in range(n):
-        suffix = 2 * f
-        write_odom(folder / frame_file_name("odom", suffix), *pose_t[f], body[f, 1], body[f, 2], ego_yaw[f])
+
+class _Uuids:
+    """UUIDs drawn on first use of a key, so a marker keeps its id across the frames it is seen in."""
+
+    def __init__(self, ids: random.Random) -> None:
+        self.ids = ids
+        self.known: dict[object, str] = {}
+
+    def __call__(self, key: object) -> str:
+        if key not in self.known:
+            self.known[key] = _uuid(self.ids)
+        return self.known[key]
+
+
+def write_scenario(folder: Path, rec: LabelledRecording, window: Window, preset: Preset,
+                   seed: int) -> WrittenScenario:
+    """Write one scenario folder (which must not exist yet): :func:`observe`, then the files of
+    every frame."""
+    folder.mkdir(parents=True, exist_ok=False)
+    obs, ids = observe(rec, window, preset, seed)
+    ego, agents = obs.ego, obs.agents
+    rows = agents.rows
+    columns = {name: rows[name].to_numpy() for name in
+               ("id", "type", "is_vehicle", "vehicle_state", "intended_actions", "edge", "lane_index", "dest_run")}
+    destination_ids, light_ids = _Uuids(ids), _Uuids(ids)
+    entries_of_frame = pd.Series(np.arange(len(rows))).groupby(agents.frame).indices
+    frames = len(ego.xy)
+    for frame in range(frames):
+        suffix = 2 * frame
+        write_odom(folder / frame_file_name("odom", suffix), *ego.translation[frame], ego.roll[frame],
+                   ego.pitch[frame], ego.yaw[frame])
         boxes: list[Box3D] = []
         objects: list[Object2D] = []
-
-        for i in rows_of_frame.get(f, ()):
-            label = ALL_TYPES[types[i]].loki_class
-            dest = schema.NONE_LABEL
-            if dest_runs[i] >= 0:
-                key = (sumo_ids[i], int(dest_runs[i]))
-                if key not in dest_ids:
-                    dest_ids[key] = _uuid(ids)
-                dest = dest_ids[key]
-                _add_marker(boxes, objects, schema.POTENTIAL_DESTINATION, dest, dest_od[i], {}, pose_t[f],
-                            pose_r[f], preset.camera_range)
-            boxes.append(Box3D(
-                label=label, track_id=track_ids[sumo_ids[i]], pos_x=pos[i, 0], pos_y=pos[i, 1], pos_z=pos[i, 2],
-                dim_x=dims[i, 0], dim_y=dims[i, 1], dim_z=dims[i, 2], yaw=yaw[i],
-                vehicle_state=states[i] if is_vehicle[i] else schema.NONE_LABEL,
-                intended_actions=schema.NONE_LABEL if is_vehicle[i] else actions[i],
-                potential_destination=dest, lane_flags=tuple(int(v) for v in flags[i]),
-            ))
-            if not visible[i]:
-                continue
-            if is_vehicle[i]:
-                attributes = {
-                    "lane_information": [name for name, on in zip(schema.LANE_FLAG_NAMES, flags[i]) if on == 1],
-                    "relative_position": _relative_position(agent_edge[i], int(agent_lane[i]), ego_edge[f],
-                                                            int(ego_lane[f]), rec.net.lefthand),
-                }
-            else:
-                attributes = dict(rec.person_attributes[sumo_ids[i]])
-            objects.append(Object2D(label, track_ids[sumo_ids[i]], *map(float, boxes2d[i]), attributes=attributes))
-        for track, xy in zip(road_ids, road_od):
-            if np.hypot(*(xy - pose_t[f, :2])) <= preset.lidar_range:
-                _add_marker(boxes, objects, schema.ROAD_ENTRANCE_EXIT, track, xy, None, pose_t[f], pose_r[f],
-                            preset.camera_range)
-        objects.extend(_traffic_lights(rec, steps[f], ego_edge[f], plane, pose_t[f], pose_r[f], preset,
-                                       light_ids, ids))
+        for entry in entries_of_frame.get(frame, ()):
+            _add_agent(boxes, objects, obs, columns, entry, frame, rec, preset, destination_ids)
+        for track, xy in zip(obs.road_ids, obs.road_xy):
+            if np.hypot(*(xy - ego.translation[frame, :2])) <= preset.lidar_range:
+                _add_marker(boxes, objects, schema.ROAD_ENTRANCE_EXIT, track, xy, None, ego.translation[frame],
+                            ego.rotation[frame], preset.camera_range)
+        objects.extend(_traffic_lights(rec, window.first + frame, ego.edge[frame], ego.plane, ego.translation[frame],
+                                       ego.rotation[frame], preset, light_ids))
         write_label3d(folder / frame_file_name("label3d", suffix), boxes)
         write_label2d(folder / frame_file_name("label2d", suffix), objects)
-    truth = pd.DataFrame({"frame": k, "track_id": [track_ids[s] for s in sumo_ids], "id": sumo_ids,
-                          "x": a["x"].to_numpy(), "y": a["y"].to_numpy(), "heading": a["heading"].to_numpy()})
-    return WrittenScenario(n, plane, truth)
+    sumo_ids = columns["id"]
+    truth = pd.DataFrame({"frame": agents.frame, "track_id": [agents.track_ids[s] for s in sumo_ids], "id": sumo_ids,
+                          "x": rows["x"].to_numpy(), "y": rows["y"].to_numpy(), "heading": rows["heading"].to_numpy()})
+    return WrittenScenario(frames, ego.plane, truth)
+
+
+def _add_agent(boxes: list[Box3D], objects: list[Object2D], obs: Observation, columns: dict[str, np.ndarray],
+               entry: int, frame: int, rec: LabelledRecording, preset: Preset, destination_ids: _Uuids) -> None:
+    """One agent entry of a frame: its potential-destination marker (a waiting or stopped
+    pedestrian's), its 3D box, and its 2D box with attributes if the camera sees it."""
+    agents, ego = obs.agents, obs.ego
+    sumo_id, is_vehicle = columns["id"][entry], columns["is_vehicle"][entry]
+    label = ALL_TYPES[columns["type"][entry]].loki_class
+    destination = schema.NONE_LABEL
+    if columns["dest_run"][entry] >= 0:
+        destination = destination_ids((sumo_id, int(columns["dest_run"][entry])))
+        _add_marker(boxes, objects, schema.POTENTIAL_DESTINATION, destination, obs.destination_xy[entry], {},
+                    ego.translation[frame], ego.rotation[frame], preset.camera_range)
+    pos, dims, flags = agents.pos[entry], agents.dims[entry], agents.lane_flags[entry]
+    boxes.append(Box3D(
+        label=label, track_id=agents.track_ids[sumo_id], pos_x=pos[0], pos_y=pos[1], pos_z=pos[2],
+        dim_x=dims[0], dim_y=dims[1], dim_z=dims[2], yaw=agents.yaw[entry],
+        vehicle_state=columns["vehicle_state"][entry] if is_vehicle else schema.NONE_LABEL,
+        intended_actions=schema.NONE_LABEL if is_vehicle else columns["intended_actions"][entry],
+        potential_destination=destination, lane_flags=tuple(int(v) for v in flags),
+    ))
+    if not agents.visible[entry]:
+        return
+    if is_vehicle:
+        attributes = {
+            "lane_information": [name for name, on in zip(schema.LANE_FLAG_NAMES, flags) if on == 1],
+            "relative_position": _relative_position(columns["edge"][entry], int(columns["lane_index"][entry]),
+                                                    ego.edge[frame], int(ego.lane_index[frame]), rec.net.lefthand),
+        }
+    else:
+        attributes = dict(rec.person_attributes[sumo_id])
+    objects.append(Object2D(label, agents.track_ids[sumo_id], *map(float, agents.boxes2d[entry]), attributes=attributes))
 
 
 def _add_marker(boxes: list[Box3D], objects: list[Object2D], label: str, track: str, xy: np.ndarray,
@@ -216,8 +299,7 @@ def _add_marker(boxes: list[Box3D], objects: list[Object2D], label: str, track: 
 
 
 def _traffic_lights(rec: LabelledRecording, step: int, ego_edge: str, plane: PlaneTransform, pose_t: np.ndarray,
-                    pose_r: np.ndarray, preset: Preset, light_ids: dict[tuple[str, str], str],
-                    ids: random.Random) -> list[Object2D]:
+                    pose_r: np.ndarray, preset: Preset, light_ids: _Uuids) -> list[Object2D]:
     """The signal the ego faces at the end of its road, if that junction is signalised and in view."""
     net = rec.net
     if ego_edge not in net.edge_to:
@@ -235,7 +317,5 @@ def _traffic_lights(rec: LabelledRecording, step: int, ego_edge: str, plane: Pla
     if box[2] <= 1.0 or box[3] <= 1.0:
         return []
     state = rec.tls[tl][step - rec.first_step]
-    if (tl, ego_edge) not in light_ids:
-        light_ids[(tl, ego_edge)] = _uuid(ids)
-    return [Object2D("Traffic_Light", light_ids[(tl, ego_edge)], *map(float, box), not_in_lidar=True,
+    return [Object2D("Traffic_Light", light_ids((tl, ego_edge)), *map(float, box), not_in_lidar=True,
                      attributes={"traffic_light_state": _traffic_light_state(state, links)})]
