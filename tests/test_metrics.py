@@ -213,7 +213,8 @@ def test_wrong_class_count_is_a_clear_error() -> None:
 def test_unscored_classes_are_never_predicted_even_with_the_largest_logit() -> None:
     batch, traj = hand_batch()
     veh, ped = intention_logits(batch)
-    veh[..., schema.VEHICLE_CUT_IN] += 10.0  # untrained logits that would win every argmax
+    cut_in = schema.VEHICLE_INTENTS.index("Cut in")
+    veh[..., cut_in] += 10.0  # untrained logits that would win every argmax
     veh[..., schema.VEHICLE_NONE] += 9.0
     ped[..., schema.PEDESTRIAN_NONE] += 10.0
     metrics = ForecastMetrics(num_samples=2, horizon=2, protocol="per_agent")
@@ -222,7 +223,7 @@ def test_unscored_classes_are_never_predicted_even_with_the_largest_logit() -> N
     # the same scores as with plain logits (test above): the scored classes' argmax is unchanged
     assert got["intent_acc/vehicle"].item() == pytest.approx(2 / 3)
     assert got["intent_acc/pedestrian"].item() == pytest.approx(0.5)
-    assert got["intent_confusion/vehicle"][:, schema.VEHICLE_CUT_IN:].sum().item() == 0
+    assert got["intent_confusion/vehicle"][:, cut_in:].sum().item() == 0
     assert got["intent_confusion/pedestrian"][:, schema.PEDESTRIAN_NONE].sum().item() == 0
 
 

@@ -18,6 +18,7 @@ from loki_exp.data.errors import DataFormatError
 from loki_exp.data.ethucy import EthUcySource, read_trajectory_file
 from loki_exp.data.loki import LokiSource, load_scenes, read_split_file
 from loki_exp.data.loki_format import LABEL3D_HEADER, parse_label2d, parse_label3d, parse_odom
+from loki_exp.data.sumo.roadnet import read_roadnet
 from loki_exp.data.windows import WindowConfig
 from loki_fixtures import marker, straight, write_scenario
 from tiny_model import RandomScenes
@@ -223,6 +224,14 @@ def test_ethucy_coordinate_beyond_the_physical_range_caches_nothing(tmp_path: Pa
     rejected(lambda: EthUcySource(tmp_path / "root", "zara1", cache_dir=cache).load("train"), path, 2,
              f"{column} = {value} outside the physical range", f"|{column}| <= 10000 m")
     assert not list(cache.glob("*.pkl"))
+
+
+# ----------------------------------------------------------------------------------- SUMO network
+def test_unreadable_sumo_network_names_the_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "net.net.xml"
+    path.write_text('<net>\n  <edge id="e1">\n  </lane>\n</net>\n')
+    rejected(lambda: read_roadnet(path), path, 3, "XML that does not parse (mismatched tag",
+             "a SUMO network (.net.xml) written by netgenerate")
 
 
 # --------------------------------------------------------------------------------------- configs

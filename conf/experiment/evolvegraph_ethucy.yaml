@@ -7,15 +7,12 @@ defaults:
   - override /model: evolvegraph
 
 experiment_name: evolvegraph_ethucy
-data:
-  batch_size: 64
 model:
   input_scale: 1.0  # pedestrians: metres
   reencode_every: 4  # 1.6 s at 2.5 Hz
   static_steps: ${schedules.${schedule}.static_steps}  # optimisation steps with the static graph
 system:
   lr: 1.0e-3
-  protocol: per_agent
 schedules:  # paper: the unofficial 20 static + 100 dynamic epochs (36 batches of 64 ZARA1 windows)
   paper: {epochs: 120, static_steps: 700}
   cpu: {epochs: 5, static_steps: 36}  # 1 static + 4 dynamic epochs: ~18 CPU s per batch, ~1 h on one core

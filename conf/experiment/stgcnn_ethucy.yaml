@@ -21,7 +21,6 @@ system:
     _partial_: true
     step_size: 150
     gamma: 0.2
-  protocol: per_agent
 schedules:  # train.sh: 250 epochs; no gradient clipping in train.py. 3-8 CPU minutes per split.
   paper: {epochs: 250}
   cpu: {epochs: 250}

@@ -59,7 +59,6 @@ NUM_VEHICLE_INTENTS = len(VEHICLE_INTENTS)  # 8
 NUM_PEDESTRIAN_INTENTS = len(PEDESTRIAN_INTENTS)  # 5
 VEHICLE_NONE = VEHICLE_INTENTS.index("None")
 PEDESTRIAN_NONE = PEDESTRIAN_INTENTS.index("None")
-VEHICLE_CUT_IN = VEHICLE_INTENTS.index("Cut in")
 #: Classes the paper scores in its confusion matrices (no None, no Cut in).
 VEHICLE_SCORED_INTENTS: tuple[int, ...] = tuple(range(6))
 PEDESTRIAN_SCORED_INTENTS: tuple[int, ...] = tuple(range(4))

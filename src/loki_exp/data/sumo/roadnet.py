@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from loki_exp.data.errors import DataFormatError
+
 #: SUMO connection directions -> LOKI lane-flag positions (Right turn, Left turn, Go forward, U turn).
 DIRECTION_FLAG = {"r": 0, "R": 0, "l": 1, "L": 1, "s": 2, "t": 3}
 #: Directions that make a vehicle's junction passage a turn label.
@@ -66,11 +68,13 @@ def _shape(text: str) -> np.ndarray:
 
 
 def read_roadnet(path: Path) -> RoadNet:
-    """Parse ``path`` (a ``.net.xml`` written by netgenerate); a malformed file raises with its name."""
+    """Parse ``path`` (a ``.net.xml`` written by netgenerate); a malformed file raises
+    :class:`~loki_exp.data.errors.DataFormatError` naming it and the line, like every reader."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as err:
-        raise ValueError(f"{path}: not a readable SUMO network ({err})") from err
+        raise DataFormatError(path, err.position[0], f"XML that does not parse ({err.msg})",
+                              "a SUMO network (.net.xml) written by netgenerate") from None
     net = RoadNet(lefthand=root.get("lefthand") == "true")
     for edge in root.iter("edge"):
         eid, function = edge.get("id"), edge.get("function", "")
