@@ -19,7 +19,9 @@ from loki_exp.data import schema
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.loki.geometry import boxes_to_world
 from loki_exp.data.loki.layout import scenario_dirs, scenario_frame_files
-from loki_exp.data.loki_format import Box3D, Odometry, frame_of_suffix, parse_label2d, parse_label3d, parse_odom, time_of_suffix
+from loki_exp.data.loki_format import (
+    Box3D, Odometry, frame_of_suffix, parse_label2d, parse_label3d, parse_odom, time_of_suffix,
+)
 
 log = logging.getLogger(__name__)
 

@@ -195,7 +195,8 @@ def _vehicle_trip(d: _Demand, vehicle_id: str, depart: float, origin: str, kind:
     dest = d.rng.choice([e for e in d.exits if e != origin] or d.exits)
     stop = ""
     if kind.sumo_id == "bus" and d.stop_edges:
-        stop = f'<stop busStop="bs_{d.rng.choice(d.stop_edges)}" duration="{d.rng.uniform(*d.spec.details.bus_dwell):.1f}"/>'
+        stop_id = d.rng.choice(d.stop_edges)
+        stop = f'<stop busStop="bs_{stop_id}" duration="{d.rng.uniform(*d.spec.details.bus_dwell):.1f}"/>'
     return (f'<trip id="{vehicle_id}" type="{kind.sumo_id}" depart="{depart:.1f}" from="{origin}" to="{dest}" '
             f'departLane="best" departSpeed="max">{stop}</trip>')
 
@@ -242,7 +243,8 @@ def _person(d: _Demand, person_id: str, depart: float, middle: dict[str, np.ndar
         plan = [f'<walk from="{start}" to="{goal}" arrivalPos="{pos:.1f}"/>',
                 f'<stop lane="{lane}" endPos="{pos:.1f}" duration="{dwell:.1f}"/>',
                 f'<walk from="{goal}" to="{rng.choice(sidewalks)}"/>']
-    return f'<person id="{person_id}" type="{kind.sumo_id}" depart="{depart:.1f}" departPos="random">{"".join(plan)}</person>'
+    return (f'<person id="{person_id}" type="{kind.sumo_id}" depart="{depart:.1f}" departPos="random">'
+            f'{"".join(plan)}</person>')
 
 
 def _persons(d: _Demand) -> None:
@@ -272,8 +274,8 @@ POPULATIONS = (_parked_vehicles, _bus_stops, _through_vehicles, _double_parked_v
 def write_demand(net: RoadNet, spec: DemandSpec, rng: random.Random, folder: Path) -> DemandFiles:
     """Write ``routes.rou.xml`` and ``stops.add.xml`` into ``folder`` (deterministic for ``rng``)."""
     edges = sorted(net.vehicle_lanes)
-    demand = _Demand(net, spec, rng, edges, long_edges=[e for e in edges if net.edge_length[e] > spec.details.long_edge],
-                     entries=net.fringe_in or edges, exits=net.fringe_out or edges)
+    long_edges = [e for e in edges if net.edge_length[e] > spec.details.long_edge]
+    demand = _Demand(net, spec, rng, edges, long_edges, entries=net.fringe_in or edges, exits=net.fringe_out or edges)
     for population in POPULATIONS:
         population(demand)
     types = [f'<vType id="{t.sumo_id}" length="{t.length}" width="{t.width}" height="{t.height}" {t.attributes}/>'

@@ -283,7 +283,8 @@ def _add_agent(boxes: list[Box3D], objects: list[Object2D], obs: Observation, co
         }
     else:
         attributes = dict(rec.person_attributes[sumo_id])
-    objects.append(Object2D(label, agents.track_ids[sumo_id], *map(float, agents.boxes2d[entry]), attributes=attributes))
+    box = map(float, agents.boxes2d[entry])
+    objects.append(Object2D(label, agents.track_ids[sumo_id], *box, attributes=attributes))
 
 
 def _add_marker(boxes: list[Box3D], objects: list[Object2D], label: str, track: str, xy: np.ndarray,
