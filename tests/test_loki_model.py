@@ -52,7 +52,7 @@ def test_overfits_one_batch_far_below_constant_velocity():
     reference = ade(constant_velocity(batch), batch)
     assert reference > 1.0  # the scenes turn: constant velocity is a real, beatable reference
     assert ade(predict(net, batch), batch) < 0.5 * reference  # N = 1: the CVAE's mode goal (measured ~0.4x)
-    assert set(losses) == {"gpn_kl", "gpn_goal", "gpn_mode", "intent", "traj", "total"}
+    assert set(losses) == {"gpn_kl", "gpn_goal", "gpn_mode", "intent", "traj", "traj_pos", "total"}
 
     # The decoder follows its goal: a goal moved by 5 m moves the predicted endpoint with it.
     with torch.no_grad():
@@ -74,13 +74,34 @@ def test_overfits_one_batch_far_below_constant_velocity():
 
 def test_total_is_the_weighted_sum_of_the_terms():
     net = model(lambda_gpn=2.0, lambda_intent=100.0, lambda_traj=200.0, alpha_kl=1.0, alpha_goal=1.0,
-                alpha_mode=0.5).train()
+                alpha_mode=0.5, position_weight=0.25).train()
     torch.manual_seed(3)
     terms = net.loss(make_batch(seed=1))
     gpn = terms["gpn_kl"] + terms["gpn_goal"] + 0.5 * terms["gpn_mode"]
-    expected = 2 * gpn + 100 * terms["intent"] + 200 * terms["traj"]
+    expected = 2 * gpn + 100 * terms["intent"] + 200 * (terms["traj"] + 0.25 * terms["traj_pos"])
     assert torch.allclose(terms["total"], expected)
     assert all(torch.isfinite(v) for v in terms.values()) and terms["intent"] > 0
+
+
+def test_position_term_is_the_ade_of_the_decoded_ground_truth_goal_in_model_units():
+    batch = make_batch(seed=4)
+    net = model(goal_teacher_forcing=1.0).train()
+    terms = net.loss(batch)
+    frame, cv_step = net.frames(batch)
+    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
+    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
+    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+    scale = torch.where(batch.agent_type == schema.VEHICLE, net.vehicle_scale, net.pedestrian_scale)
+    ade_units = ((world - batch.fut_pos).norm(dim=-1) / scale[:, None]).mean()  # every agent has a full future
+    assert torch.allclose(terms["traj_pos"], ade_units, atol=1e-4)
+
+
+def test_euclidean_mode_distance_is_the_root_of_the_squared_one_for_one_agent():
+    batch = make_batch(seed=5, num_scenes=1, num_agents=1, num_roads=1)
+    squared, euclidean = (model(mode_distance=d).train().loss(batch)["gpn_mode"] for d in ("squared", "euclidean"))
+    assert torch.allclose(euclidean, squared.sqrt(), atol=1e-4)
+    with pytest.raises(ValueError, match="mode_distance"):
+        model(mode_distance="l1")
 
 
 def test_gpn_kl_is_the_mean_over_loss_agents_of_the_gaussian_kl():
@@ -389,3 +410,19 @@ def test_beats_constant_velocity_on_held_out_scenes_after_a_short_training():
     net.eval()
     reference = ade(constant_velocity(held_out), held_out)
     assert ade(predict(net, held_out), held_out) < 0.8 * reference
+
+
+def test_goal_residual_base_heads_straight_for_the_goal_when_the_head_adds_nothing():
+    """residual_base=goal: with a zero trajectory head, decoding the ground-truth goal walks the
+    straight line to the true endpoint in equal steps (positions checked against the line by hand)."""
+    batch = make_batch(seed=6)
+    net = constant_velocity_decoder(model(residual_base="goal"))
+    frame, cv_step = net.frames(batch)
+    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
+    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
+    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+    fraction = torch.arange(1, batch.t_fut + 1, dtype=torch.float32) / batch.t_fut
+    line = batch.last_obs_pos[:, None] + (batch.fut_pos[:, -1] - batch.last_obs_pos)[:, None] * fraction[None, :, None]
+    torch.testing.assert_close(world, line, atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="residual_base"):
+        model(residual_base="straight")

@@ -24,4 +24,5 @@ batch_size: 32
 agent_radius: 20.0
 road_radius: 35.0
 oversample: true
+mirror: false  # training also draws mirrored windows (loki_exp.data.augment)
 num_workers: 0

@@ -19,6 +19,8 @@ lambda_traj: 200.0  # lambda_3
 alpha_kl: 1.0  # alpha_1
 alpha_goal: 1.0  # alpha_2
 alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
+mode_distance: squared  # of that term: squared (the conditional mean) | euclidean (the geometric median, FDE-optimal)
+position_weight: 0.0  # beyond the paper: L_traj += w * mean ||P - P_hat|| over the future positions
 goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 2.0  # z ~ N(0, 2.0) for N > 1: chosen on validation (1.1 / 1.5 / 2.0 -> vehicles 1.655 / 1.591 / 1.547 m minADE); the paper's 1.1
@@ -28,6 +30,7 @@ pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
 agent_frame: true  # inputs, goals and velocities in each agent's frame (x along its heading)
 frame_min_speed: 1.0  # m/s: slower agents take their box heading instead of their motion
 residual_velocity: true  # the trajectory head predicts a correction to the constant-velocity step
+residual_base: cv  # that step: cv (constant velocity) | goal ((G - p) / steps left: straight for the goal)
 goal_relative_to_cv: true  # the CVAE models the endpoint minus the constant-velocity endpoint
 cv_k_vehicle: 1  # constant-velocity reference inside the model: velocities averaged (vehicles)
 cv_k_pedestrian: 5  # (pedestrians)

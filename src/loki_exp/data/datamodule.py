@@ -18,6 +18,7 @@ import lightning as L
 import torch
 from torch.utils.data import DataLoader, Sampler
 
+from loki_exp.data.augment import mirror_sample
 from loki_exp.data.batch import SceneSample, collate_scenes
 
 log = logging.getLogger(__name__)
@@ -35,15 +36,18 @@ class SampleSource(Protocol):
 
 class EpochSeededSampler(Sampler[int]):
     """Training order from a generator seeded by (seed, epoch) alone: uniform shuffling, or, with
-    ``weights``, weighted draws with replacement (rare-manoeuvre oversampling).
+    ``weights``, weighted draws with replacement (rare-manoeuvre oversampling). ``draws`` indices
+    per epoch (default all ``num_samples``): with mirrored copies the epoch keeps its length.
 
     Lightning calls ``set_epoch`` before each epoch; because nothing else feeds the order (not the
     global RNG that validation sampling advances), a run resumed from a checkpoint replays the
     epochs an uninterrupted run would.
     """
 
-    def __init__(self, num_samples: int, seed: int, weights: torch.Tensor | None = None) -> None:
+    def __init__(self, num_samples: int, seed: int, weights: torch.Tensor | None = None,
+                 draws: int | None = None) -> None:
         self.num_samples = num_samples
+        self.draws = num_samples if draws is None else draws
         self.seed = seed
         self.weights = weights
         self.epoch = 0
@@ -54,17 +58,21 @@ class EpochSeededSampler(Sampler[int]):
     def __iter__(self):
         generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
         if self.weights is None:
-            order = torch.randperm(self.num_samples, generator=generator)
+            order = torch.randperm(self.num_samples, generator=generator)[: self.draws]
         else:
-            order = torch.multinomial(self.weights, self.num_samples, replacement=True, generator=generator)
+            order = torch.multinomial(self.weights, self.draws, replacement=True, generator=generator)
         return iter(order.tolist())
 
     def __len__(self) -> int:
-        return self.num_samples
+        return self.draws
 
 
 class SceneDataModule(L.LightningDataModule):
-    """Batches scenes of a :class:`SampleSource`; ``batch_size`` counts scenes (paper: 32)."""
+    """Batches scenes of a :class:`SampleSource`; ``batch_size`` counts scenes (paper: 32).
+
+    ``mirror``: training draws from every window and its mirror image (:mod:`loki_exp.data.augment`),
+    as many windows per epoch as without it.
+    """
 
     def __init__(
         self,
@@ -77,6 +85,7 @@ class SceneDataModule(L.LightningDataModule):
         num_workers: int = 0,
         limit_samples: int | None = None,
         seed: int = 0,
+        mirror: bool = False,
         **settings: Any,
     ) -> None:
         super().__init__()
@@ -88,6 +97,7 @@ class SceneDataModule(L.LightningDataModule):
         self.num_workers = num_workers
         self.limit_samples = limit_samples
         self.seed = seed
+        self.mirror = mirror
         # ``settings``: the data config's own keys that its source interpolates (``data.windows``,
         # ``data.root``, ``data.split``), top-level so that overrides and model configs stay short
         # (``data.split=eth``, ``${data.windows.obs_len}``); the data module does not read them.
@@ -130,10 +140,13 @@ class SceneDataModule(L.LightningDataModule):
         samples: Sequence[SceneSample] = self.samples[split]
         sampler = None
         if shuffle:
+            draws = len(samples)
+            if self.mirror:
+                samples = list(samples) + [mirror_sample(s) for s in samples]
             weights = None
             if self.oversample:
                 weights = torch.tensor([s.oversample_weight for s in samples], dtype=torch.double)
-            sampler = EpochSeededSampler(len(samples), self.seed, weights)
+            sampler = EpochSeededSampler(len(samples), self.seed, weights, draws)
             trainer = self.trainer
             sampler.set_epoch(trainer.current_epoch if trainer is not None else 0)  # a resumed run's epoch
         return DataLoader(

@@ -109,11 +109,11 @@ from torch_geometric.nn import TransformerConv
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
 from loki_exp.models.agent_frame import AgentFrame
+from loki_exp.models.agent_graph import scene_pairs
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.layers import mlp
-from loki_exp.models.agent_graph import scene_pairs
 
 log = logging.getLogger(__name__)
 
@@ -200,6 +200,7 @@ class SceneGraphDecoder(nn.Module):
         goal_in_decoder_input: bool,
         intention_in_state: bool,
         residual_velocity: bool,
+        residual_base: str,
         intention_persistence: float,
         agent_radius: float,
         road_radius: float,
@@ -213,7 +214,9 @@ class SceneGraphDecoder(nn.Module):
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
-        self.residual_velocity = residual_velocity
+        if residual_base not in ("cv", "goal"):
+            raise ValueError(f"residual_base={residual_base!r}; expected 'cv' or 'goal'")
+        self.residual_velocity, self.residual_base = residual_velocity, residual_base
         self.agent_radius, self.road_radius = agent_radius, road_radius
         self.edge_attr = mlp(edge_attr_sizes)
         self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
@@ -346,8 +349,8 @@ class SceneGraphDecoder(nn.Module):
             else:
                 intention = h.new_zeros(n, NUM_INTENT_INPUTS)
             vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
-            if self.residual_velocity:
-                vel = vel + cv_step
+            if self.residual_velocity:  # the step that keeps constant velocity, or that heads straight for G
+                vel = vel + (cv_step if self.residual_base == "cv" else (goal - pos) / (batch.t_fut - k))
             pos = pos + vel
             gru_in = [vel, pos]
             if self.goal_in_decoder_input:
@@ -382,6 +385,8 @@ class LokiModel(ForecastModel):
         alpha_kl: float = 1.0,
         alpha_goal: float = 1.0,
         alpha_mode: float = 1.0,
+        mode_distance: str = "squared",
+        position_weight: float = 0.0,
         goal_teacher_forcing: float = 1.0,
         sigma_single: float = 0.0,
         sigma_multi: float = 2.0,
@@ -390,6 +395,7 @@ class LokiModel(ForecastModel):
         agent_frame: bool = True,
         frame_min_speed: float = 1.0,
         residual_velocity: bool = True,
+        residual_base: str = "cv",
         goal_relative_to_cv: bool = True,
         cv_k_vehicle: int = 1,
         cv_k_pedestrian: int = 5,
@@ -409,6 +415,9 @@ class LokiModel(ForecastModel):
         self.oracle_intention_hz = oracle_intention_hz
         self.lambda_gpn, self.lambda_intent, self.lambda_traj = lambda_gpn, lambda_intent, lambda_traj
         self.alpha_kl, self.alpha_goal, self.alpha_mode = alpha_kl, alpha_goal, alpha_mode
+        if mode_distance not in ("squared", "euclidean"):
+            raise ValueError(f"mode_distance={mode_distance!r}; expected 'squared' or 'euclidean'")
+        self.mode_distance, self.position_weight = mode_distance, position_weight
         self.goal_teacher_forcing = goal_teacher_forcing
         self.sigma_single, self.sigma_multi = sigma_single, sigma_multi
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
@@ -430,7 +439,7 @@ class LokiModel(ForecastModel):
             state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes,
             use_intention=use_intention, use_scene_graph=use_scene_graph, graph_per_step=graph_per_step,
             goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
-            residual_velocity=residual_velocity, intention_persistence=intention_persistence,
+            residual_velocity=residual_velocity, residual_base=residual_base, intention_persistence=intention_persistence,
             agent_radius=agent_radius, road_radius=road_radius,
         )
 
@@ -582,7 +591,10 @@ class LokiModel(ForecastModel):
 
         # The z = 0 goal, the N = 1 forecast's, trained towards G with weight alpha_mode.
         mode_goal = self.goal_proposal.sample(context, 1, sigma=0.0)[0]
-        gpn_mode = _masked_mean((mode_goal - goal).pow(2).sum(-1), gpn_mask)
+        mode_error = (mode_goal - goal).pow(2).sum(-1)
+        if self.mode_distance == "euclidean":  # minimised by the geometric median: the FDE-optimal single goal
+            mode_error = (mode_error + 1e-9).sqrt()
+        gpn_mode = _masked_mean(mode_error, gpn_mask)
 
         # Training conditions on the ground-truth goal (the paper), for a random fraction
         # ``goal_teacher_forcing`` of the agents; the others, and agents without a ground-truth
@@ -598,12 +610,17 @@ class LokiModel(ForecastModel):
         prev_valid = torch.cat([torch.ones_like(batch.fut_valid[:, :1]), batch.fut_valid[:, :-1]], dim=1)
         vel_mask = batch.has_loss[:, None] & batch.fut_valid & prev_valid
         traj = _masked_mean((out.velocity - true_vel).norm(dim=-1), vel_mask)
+        # Beyond the paper: the positions those velocities add up to (per-step velocity errors drift).
+        true_offset = frame.to_local(batch.fut_pos - batch.last_obs_pos[:, None])
+        pos_mask = batch.has_loss[:, None] & batch.fut_valid
+        traj_pos = _masked_mean((out.velocity.cumsum(dim=1) - true_offset).norm(dim=-1), pos_mask)
 
         intent = self.intention_loss(batch, out) if self.use_intention else traj.new_zeros(())
         gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal + self.alpha_mode * gpn_mode
-        total = self.lambda_gpn * gpn + self.lambda_intent * intent + self.lambda_traj * traj
+        total = (self.lambda_gpn * gpn + self.lambda_intent * intent
+                 + self.lambda_traj * (traj + self.position_weight * traj_pos))
         return {"gpn_kl": gpn_kl, "gpn_goal": gpn_goal, "gpn_mode": gpn_mode, "intent": intent, "traj": traj,
-                "total": total}
+                "traj_pos": traj_pos, "total": total}
 
     def intention_loss(self, batch: SceneBatch, out: DecoderOutput) -> Tensor:
         """Σ over agent types of the inverse-frequency weighted mean cross-entropy over (agent, step)."""
@@ -613,12 +630,7 @@ class LokiModel(ForecastModel):
             (schema.PEDESTRIAN, out.pedestrian_logits, self.pedestrian_intent_weight),
         ):
             rows = batch.has_loss & (batch.agent_type == agent_type)
-            labels = batch.fut_intent[rows]
-            if labels.numel() and (labels.min() < schema.IGNORE_INTENT or labels.max() >= weight.numel()):
-                raise ValueError(
-                    f"SceneBatch.fut_intent of {schema.AGENT_TYPES[agent_type]}s must be in [-1, {weight.numel()}),"
-                    f" got {labels.unique().tolist()}"
-                )
+            labels = batch.fut_intent[rows]  # in range: SceneBatch checks its labels when it is made
             known = labels != schema.IGNORE_INTENT
             if not (known & (weight[labels.clamp(min=0)] > 0)).any():
                 continue  # no labelled step of this type in the batch (weighted mean undefined)
