@@ -66,6 +66,17 @@ def test_truncation_sigma_sets_the_latent_spread(monkeypatch):
     assert seen["z"].mean().abs().item() < 0.02
 
 
+def test_one_sigma_per_agent_spreads_each_agents_latents_by_its_own(monkeypatch):
+    cvae = GoalCVAE(**PECNET_SIZES)
+    seen = {}
+    monkeypatch.setattr(cvae, "decode", lambda c, z: seen.setdefault("z", z)[..., :2])
+    sigma = torch.tensor([0.0, 0.5, 2.0]).repeat_interleave(200)  # [600] three groups of agents
+    cvae.sample(torch.zeros(600, 16), num_samples=20, sigma=sigma)
+    z = seen["z"].reshape(20, 3, 200, -1)
+    assert torch.all(z[:, 0] == 0)
+    assert z[:, 1].std().item() == pytest.approx(0.5, rel=0.02) and z[:, 2].std().item() == pytest.approx(2.0, rel=0.02)
+
+
 def test_reparameterisation_gives_gradients_and_overfits_goals():
     torch.manual_seed(0)
     cvae = GoalCVAE(**PECNET_SIZES)

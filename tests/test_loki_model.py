@@ -243,6 +243,8 @@ def test_single_shot_is_deterministic_and_twenty_samples_are_distinct():
     assert gaps.min() > 0  # untrained, the decoder barely reacts to z; the trained spread is checked in the overfit test
     assert net.truncation_sigma(1) == 0.0 and net.truncation_sigma(20) == pytest.approx(2.0)
     assert model(sigma_multi=1.1).truncation_sigma(20) == pytest.approx(1.1)  # the paper's
+    per_type = model(sigma_multi=1.0, pedestrian_sigma_multi=3.0).truncation_sigma(20, torch.tensor([0, 1, 0]))
+    assert per_type.tolist() == [1.0, 3.0, 1.0]  # vehicle, pedestrian, vehicle
 
 
 def test_world_metres_out_translation_invariant():

@@ -85,13 +85,15 @@ class GoalCVAE(nn.Module):
         z = mu + torch.exp(0.5 * logvar) * torch.randn_like(mu)
         return GoalCVAEOutput(goal=self.decode(condition, z), mu=mu, logvar=logvar, z=z)
 
-    def sample(self, condition: Tensor, num_samples: int, sigma: float) -> Tensor:
-        """Test-time goals [K, A, goal_dim] with z ~ N(0, sigma^2 I); sigma = 0 gives z = 0 (the mode)."""
-        if num_samples < 1 or sigma < 0:
-            raise ValueError(f"need num_samples >= 1 and sigma >= 0, got {num_samples}, {sigma}")
+    def sample(self, condition: Tensor, num_samples: int, sigma: float | Tensor) -> Tensor:
+        """Test-time goals [K, A, goal_dim] with z ~ N(0, sigma^2 I); sigma = 0 gives z = 0 (the mode).
+        ``sigma`` is one value or one per agent ([A], e.g. per agent type)."""
+        sigma = torch.as_tensor(sigma, dtype=condition.dtype, device=condition.device)
+        if num_samples < 1 or (sigma < 0).any():
+            raise ValueError(f"need num_samples >= 1 and sigma >= 0, got {num_samples}, {sigma.tolist()}")
         z = condition.new_zeros(num_samples, *condition.shape[:-1], self.latent_dim)
-        if sigma > 0:
-            z = z.normal_(0.0, sigma)
+        if (sigma > 0).any():
+            z = z.normal_(0.0, 1.0) * sigma[..., None]
         return self.decode(condition.expand(num_samples, *condition.shape), z)
 
     @staticmethod

@@ -390,6 +390,7 @@ class LokiModel(ForecastModel):
         goal_teacher_forcing: float = 1.0,
         sigma_single: float = 0.0,
         sigma_multi: float = 2.0,
+        pedestrian_sigma_multi: float | None = None,
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 0.25,
         agent_frame: bool = True,
@@ -420,6 +421,7 @@ class LokiModel(ForecastModel):
         self.mode_distance, self.position_weight = mode_distance, position_weight
         self.goal_teacher_forcing = goal_teacher_forcing
         self.sigma_single, self.sigma_multi = sigma_single, sigma_multi
+        self.pedestrian_sigma_multi = pedestrian_sigma_multi
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.agent_frame, self.frame_min_speed = agent_frame, frame_min_speed
         self.goal_relative_to_cv = goal_relative_to_cv
@@ -554,9 +556,14 @@ class LokiModel(ForecastModel):
     def _cv_goal(self, cv_step: Tensor, t_fut: int) -> Tensor:
         return cv_step * t_fut if self.goal_relative_to_cv else torch.zeros_like(cv_step)
 
-    def truncation_sigma(self, num_samples: int) -> float:
-        """The truncation trick: N(0, 0) for a single shot, N(0, sigma_multi²) for multimodal sampling."""
-        return self.sigma_single if num_samples == 1 else self.sigma_multi
+    def truncation_sigma(self, num_samples: int, agent_type: Tensor | None = None) -> float | Tensor:
+        """The truncation trick: N(0, 0) for a single shot, N(0, sigma_multi²) for multimodal sampling;
+        with ``agent_type`` [A] and a ``pedestrian_sigma_multi``, one σ per agent [A]."""
+        if num_samples == 1:
+            return self.sigma_single
+        if agent_type is None or self.pedestrian_sigma_multi is None:
+            return self.sigma_multi
+        return torch.where(agent_type == schema.PEDESTRIAN, self.pedestrian_sigma_multi, self.sigma_multi).float()
 
     def _oracle_labels(self, batch: SceneBatch) -> Tensor | None:
         if self.oracle_intention_hz is None:
@@ -645,7 +652,7 @@ class LokiModel(ForecastModel):
         k, a = num_samples, batch.num_agents
         frame, cv_step = self.frames(batch)
         context = self.encode_observation(batch, frame)
-        goals = self.goal_proposal.sample(context, k, self.truncation_sigma(k))  # [K, A, 2]
+        goals = self.goal_proposal.sample(context, k, self.truncation_sigma(k, batch.agent_type))  # [K, A, 2]
         out = self.decode_goals(batch, context, goals, frame, cv_step)
         offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None
