@@ -61,8 +61,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
 Switches measured against the default recipe but left off (each one full 35-epoch run, seed 42,
 validation split; default: vehicles / pedestrians N = 1 ADE 2.608 / 0.485 m, N = 20 minADE
 1.435 / 0.286 m, vehicle intention accuracy / balanced accuracy 74.5 / 53.2 %; constant velocity
-3.265 / 0.493 m and persistence 80.9 / 65.6 %). None moved every figure the same way, and each
-difference is of the size a second seed gives, so the defaults stay:
+3.265 / 0.493 m and persistence 80.9 / 65.6 %). The default with ``seed=1`` gave 2.619 / 0.507 m,
+1.457 / 0.320 m and 77.5 / 60.0 %: seeds alone move pedestrians by 0.02-0.03 m and the vehicle
+intentions by 3-7 points. No switch moved every figure the same way by more than that, so the
+defaults stay:
 
 * ``position_weight`` 0.25 (L_traj += w · mean ||P − P̂||): decoding the ground-truth goal got much
   closer (vehicles 0.74 → 0.38 m, pedestrians 0.31 → 0.24 m ADE on validation agents with a full
