@@ -1,10 +1,28 @@
 # @package _global_
 # EvolveGraph (reimplementation) on the default LOKI-format data. Adam 1e-3 (the unofficial config;
 # the paper does not give it), gradient clipping 1.0 for the GRU rollouts. Scored per agent.
+#
+# Synth recipe (docs/baselines_synth.md): EvolveGraph is the most expensive baseline on a CPU
+# (6 mode copies x 25 decoder steps with edge-type messages: ~3 s a training step of 32 scenes), so
+# it gets few epochs, with a cosine decay to 0. model.static_steps (2000 in conf/model) is longer
+# than any CPU run (35 steps an epoch): the dynamic re-encoding, which evaluation always uses, was
+# then never trained. Half of the steps now train the static graph, the other half the dynamic one
+# (the paper's double-stage training). Result (bl_evolvegraph_e8, 17 min 36 s wall): val N = 20
+# 0.662 / 1.804 m, N = 1 1.011 / 3.542 m (pedestrian / vehicle): vehicles beat constant velocity
+# (3.265 m), pedestrians (0.493 m) do not; still under-trained (the best-mode ADE falls every epoch
+# and is lower on validation than on training).
 defaults:
   - override /model: evolvegraph
 
 experiment_name: evolvegraph
+epochs: 8
+val_every: 8  # N = 1 and N = 20 validation once, at the end
+model:
+  static_steps: 140  # half of 8 epochs x 35 steps
 system:
   lr: 1.0e-3
   protocol: per_agent
+  scheduler:
+    _target_: torch.optim.lr_scheduler.CosineAnnealingLR
+    _partial_: true
+    T_max: ${epochs}

@@ -1,12 +1,33 @@
 # @package _global_
-# S-GAN-P on the default LOKI-format data (vehicles and pedestrians). Adam 1e-3 for G and D
-# (paper §3.6); the GAN steps itself (manual optimisation), so Lightning's clipping is off.
+# S-GAN on the default LOKI-format data (vehicles and pedestrians); the GAN steps itself (manual
+# optimisation), so Lightning's clipping is off.
+#
+# Synth recipe (chosen on validation, docs/baselines_synth.md): SGAN-20V-20, i.e. without the pooling
+# module. S-GAN-P pools the raw relative positions of *every* agent of the scene; LOKI-format scenes
+# are ~150 m across (pair distances median 48 m, max 145 m in a validation batch of 26 agents a
+# scene), so the pooled vector reaches |P| ~ 56 on average (max 304) and the decoder's initial state
+# |[c, z]| ~ 76 swamps the N(0, 1) noise: the 20 samples of an untrained model spread by 0.03 m
+# (0.41 m without pooling), which is the old collapse (test N20 == N1, 3.09 / 9.79 m). Without
+# pooling the variety loss falls 3.7 times faster (7.3 against 26.7 after 420 batches at 1e-3) and
+# the samples differ. Adam 1e-3 (paper §3.6) with a cosine decay over 60 epochs (3e-3 was a little
+# ahead after 420 batches, val N = 20 1.562 / 3.032 m against 1.632 / 3.662 m, but the GAN's N = 1
+# jumps between validations by more than that; tests/test_configs.py pins 1e-3). Result
+# (bl_sgan_final, 12 min 9 s wall): val N = 20 1.040 / 2.895 m (joint; per agent 0.615 / 2.110),
+# N = 1 1.109 / 4.054 m: vehicles beat constant velocity (3.265 m), pedestrians (0.493 m) do not.
 defaults:
   - override /model: sgan
 
 experiment_name: sgan
+epochs: 60
+val_every: 60  # N = 1 and N = 20 validation once, at the end
+model:
+  pooling: false  # SGAN-20V-20 (see above); true is S-GAN-P
 system:
   lr: 1.0e-3
   protocol: joint  # the S-GAN protocol: best of N per scene
+  scheduler:
+    _target_: torch.optim.lr_scheduler.CosineAnnealingLR
+    _partial_: true
+    T_max: ${epochs}
 trainer:
   gradient_clip_val: null

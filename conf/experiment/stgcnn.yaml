@@ -1,11 +1,27 @@
 # @package _global_
 # Social-STGCNN on the default LOKI-format data (vehicles and pedestrians; every agent of a scene is
-# a graph node, scenes never interact). Optimiser of the official train.sh; epochs from trainer.
+# a graph node, scenes never interact). Scored per agent (the STGCNN protocol).
+#
+# Synth recipe (chosen on validation, docs/baselines_synth.md): the official optimiser (SGD 0.01
+# without momentum, train.sh) is far too slow for the 35 steps an epoch of this benchmark: after
+# 2,100 steps val N = 20 0.930 / 3.532 m (pedestrian / vehicle) against 0.809 / 2.407 m with Adam
+# 1e-3 (the old 10-epoch default, 350 SGD steps, scored 1.294 / 5.106 m on test). Adam 3e-3 was no
+# better (0.817 / 2.385 m at 1,400 steps), the paper's position-adjacency graph worse (0.927 /
+# 2.782 m). A training step costs ~0.08 s, so the recipe affords many epochs, with a cosine decay.
+# Result (bl_stgcnn_final, 5 min 24 s wall): val N = 20 0.865 / 2.301 m, N = 1 1.147 / 3.112 m:
+# vehicles beat constant velocity (3.265 m), pedestrians (0.493 m) do not; pedestrians over-fit
+# (training batches 0.540 m at N = 20 against 0.950 m on validation after 1,050 steps).
 defaults:
   - override /model: stgcnn
-  - override /optimizer: sgd
+  - override /optimizer: adam
 
 experiment_name: stgcnn
+epochs: 100
+val_every: 100  # N = 1 and N = 20 validation once, at the end
 system:
-  lr: 0.01  # SGD (optimizer=sgd), no momentum
+  lr: 1.0e-3
   protocol: per_agent  # the STGCNN protocol
+  scheduler:
+    _target_: torch.optim.lr_scheduler.CosineAnnealingLR
+    _partial_: true
+    T_max: ${epochs}
