@@ -13,7 +13,7 @@ from hydra.utils import instantiate
 from loki_exp.pipeline import build_system, check_run_settings, check_schedule, experiments_with_schedules
 from test_main import CONF, EXPERIMENTS, SEARCHPATH, composed, run_in_process
 
-SGD_EXPERIMENTS = {"stgcnn", "stgcnn_ethucy"}  # the official Social-STGCNN optimiser
+SGD_EXPERIMENTS = {"stgcnn_ethucy"}  # the official Social-STGCNN optimiser (synth: Adam, docs/baselines_synth.md)
 MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
 
 
@@ -39,9 +39,11 @@ def test_every_experiment_builds_its_optimiser_with_the_lr_of_the_command_line(e
 
 
 def test_experiment_lr_defaults_reach_the_optimiser() -> None:
-    stgcnn = built_optimizers(composed("+experiment=stgcnn"))
+    stgcnn = built_optimizers(composed("+experiment=stgcnn_ethucy"))
     assert type(stgcnn[0]) is torch.optim.SGD and stgcnn[0].param_groups[0]["lr"] == pytest.approx(0.01)
     assert stgcnn[0].param_groups[0]["momentum"] == 0.0  # train.sh: plain SGD
+    stgcnn_synth = built_optimizers(composed("+experiment=stgcnn"))  # the synth recipe
+    assert type(stgcnn_synth[0]) is torch.optim.Adam and stgcnn_synth[0].param_groups[0]["lr"] == pytest.approx(1e-3)
     sgan = built_optimizers(composed("+experiment=sgan"))
     assert len(sgan) == 2 and all(o.param_groups[0]["lr"] == pytest.approx(1e-3) for o in sgan)  # G and D
     assert composed("+experiment=sgan", "optimizer=sgd").system.optimizer._target_ == "torch.optim.SGD"
