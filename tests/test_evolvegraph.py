@@ -94,6 +94,10 @@ def test_double_stage_switches_from_static_to_dynamic() -> None:
     calls = []
     model.interaction.register_forward_hook(lambda *args: calls.append(1))
     b = batch()
+    model.eval()
+    model.predict(b, 2)
+    assert len(calls) == 1  # evaluated before the dynamic stage: the static graph it was trained with
+    calls.clear()
     model.train()
     for expected in (1, 1, 1 + (FUT - 1) // 4):  # steps 1 and 2 static, step 3 dynamic
         calls.clear()

@@ -67,8 +67,10 @@ component's mean. N = 1 takes the most likely mode and the argmax graph (determi
 
 Double-stage training (§3.5): the first ``static_steps`` optimisation steps use the static graph
 (inferred once from the observations); afterwards the dynamic re-encoding is switched on, starting
-from the static weights. The stage is counted in training steps (a buffer, so checkpoints carry it);
-``static_steps: 0`` trains the dynamic model from the start, ``dynamic: false`` stays static.
+from the static weights. The stage is counted in training steps (a buffer, so checkpoints carry it),
+and evaluation uses the stage training has reached (a run shorter than ``static_steps`` is scored
+with the static graph it trained); ``static_steps: 0`` trains the dynamic model from the second
+step on, ``dynamic: false`` stays static.
 Sizes of the unofficial NBA config (edge types 6, gap 5, τ_Gumbel 0.5, 6 modes) are not
 authoritative; the defaults here are sized for CPU training and named in the config.
 """
@@ -236,7 +238,9 @@ class EvolveGraph(ForecastModel):
         pos, disp = anchor, last_disp
         z = gumbel_edge_sample(logits, self.gumbel_tau, hard, noise=sample_graph)
         code = self.mode_code(mode.flatten())
-        dynamic = self.dynamic and not (self.training and int(self.train_steps) <= self.static_steps)
+        # The stage training has reached, in training and evaluation alike: a model scored with a
+        # re-encoding it was never trained with (a run shorter than static_steps) is scored wrongly.
+        dynamic = self.dynamic and int(self.train_steps) > self.static_steps
         means, log_sigmas = [], []
         for t in range(self.pred_len):
             if dynamic and t > 0 and t % self.reencode_every == 0:  # §3.3: re-encode every τ steps
