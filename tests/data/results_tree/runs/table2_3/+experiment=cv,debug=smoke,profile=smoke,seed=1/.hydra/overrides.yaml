@@ -1,0 +1,4 @@
+- +experiment=cv
+- seed=1
+- debug=smoke
+- profile=smoke

@@ -1,0 +1,4 @@
+- +experiment=cv
+- seed=2
+- debug=smoke
+- profile=smoke

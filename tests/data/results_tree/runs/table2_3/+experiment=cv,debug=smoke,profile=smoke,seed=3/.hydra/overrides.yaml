@@ -1,0 +1,4 @@
+- +experiment=cv
+- seed=3
+- debug=smoke
+- profile=smoke

@@ -1,0 +1,4 @@
+- +experiment=ours_ic_sg
+- seed=1
+- debug=smoke
+- profile=smoke

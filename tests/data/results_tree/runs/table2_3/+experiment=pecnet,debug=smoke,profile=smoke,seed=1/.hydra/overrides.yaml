@@ -1,0 +1,4 @@
+- +experiment=pecnet
+- seed=1
+- debug=smoke
+- profile=smoke

@@ -1,0 +1,4 @@
+- +experiment=pecnet
+- seed=2
+- debug=smoke
+- profile=smoke

@@ -1,0 +1,4 @@
+- +experiment=pecnet
+- seed=3
+- debug=smoke
+- profile=smoke
