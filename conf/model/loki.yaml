@@ -24,7 +24,7 @@ position_weight: 0.0  # beyond the paper: L_traj += w * mean ||P - P_hat|| over 
 goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 2.0  # z ~ N(0, 2.0) for N > 1: chosen on validation (1.1 / 1.5 / 2.0 -> vehicles 1.655 / 1.591 / 1.547 m minADE); the paper's 1.1
-pedestrian_sigma_multi: null  # pedestrians' sigma for N > 1 (null: sigma_multi), a test-time setting chosen on validation
+pedestrian_sigma_multi: null  # pedestrians' sigma for N > 1 (null: sigma_multi); 3 and 4 measured on validation: worse vehicles (docstring)
 vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
 pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
 # Choices where the paper is silent (loki_exp.models.loki docstring gives the measured effect of each):

@@ -50,6 +50,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   (``python -m loki_exp.evaluate RUN --stage val --set model.sigma_multi=S``, the 25-epoch main
   job) σ = 1.1 / 1.5 / 2.0 gave minADE 1.655 / 1.591 / 1.547 m on vehicles and 0.365 / 0.343 /
   0.324 m on pedestrians: the default is 2.0 (``model.sigma_multi=1.1`` gives the paper's).
+  ``pedestrian_sigma_multi`` gives pedestrians a σ of their own. On the 35-epoch main job's
+  validation split, σ_ped = 3 / 4 gave pedestrians 0.282 / 0.285 m against 0.286 m at 2.0, but
+  vehicles 1.467 / 1.470 m against 1.435 m: pedestrians' sampled futures reach vehicles through the
+  scene graph. So it stays null, i.e. ``sigma_multi`` for every agent.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
