@@ -61,36 +61,6 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   W · one-hot(last observed action), W = g · I at init: intentions change rarely, so the head
   learns the changes. With g = 1 Adam could not grow W within the run (steps of ~lr): 69.5 % on
   test vehicles against persistence's 75.9 %.
-
-Switches measured against the default recipe but left off (each one full 35-epoch run, seed 42,
-validation split; default: vehicles / pedestrians N = 1 ADE 2.608 / 0.485 m, N = 20 minADE
-1.435 / 0.286 m, vehicle intention accuracy / balanced accuracy 74.5 / 53.2 %; constant velocity
-3.265 / 0.493 m and persistence 80.9 / 65.6 %). The default with ``seed=1`` gave 2.619 / 0.507 m,
-1.457 / 0.320 m and 77.5 / 60.0 %: seeds alone move pedestrians by 0.02-0.03 m and the vehicle
-intentions by 3-7 points. No switch moved every figure the same way by more than that, so the
-defaults stay:
-
-* ``position_weight`` 0.25 (L_traj += w · mean ||P − P̂||): decoding the ground-truth goal got much
-  closer (vehicles 0.74 → 0.38 m, pedestrians 0.31 → 0.24 m ADE on validation agents with a full
-  future), but the sampled goals did not: N = 1 2.622 / 0.477 m, N = 20 1.408 / 0.288 m,
-  intentions 72.9 / 59.3 %. So the goal samples, not the decoder, bound N = 20.
-* ``residual_base: goal`` (the step heads straight for G instead of keeping constant velocity),
-  with ``position_weight`` 0.25: 2.624 / 0.481 m, 1.406 / 0.292 m, 73.4 / 52.4 %.
-* ``mode_distance: euclidean`` (the z = 0 goal is the geometric median, the FDE-optimal point),
-  with ``position_weight`` 0.25: intentions 75.4 / 60.3 % (a stopped vehicle's median goal is to
-  stay), but N = 1 2.876 / 0.503 m.
-* ``goal_teacher_forcing`` 0.5: 2.501 / 0.506 m, 1.348 / 0.324 m, 75.6 / 54.2 %: better vehicles,
-  worse pedestrians.
-* ``data.mirror`` (mirrored training windows): 2.640 / 0.494 m, 1.353 / 0.302 m, 71.5 / 58.3 %.
-
-Why the vehicle intentions trail persistence (validation, the default model): ``Stopped`` is
-recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
-frame accuracy, against 75 % with the z = 0 goal. The heads learnt, from teacher-forced goals, to
-read the goal, and the z = 0 goal of a stopped car is the mean over "stays" and "drives off". The
-following were tried and did not close the gap:
-* adjusting the logits by the training class weights: 74.8 to 74.9 %;
-* averaging the intentions over 20 sampled goals: 73.6 %.
-
 * **Road nodes**: their only information is where they are, and that reaches the receiving agent
   through the edge attribute Δp (and the road's zero velocity); so every road node carries the same
   learned 80-d feature vector (``road_node_embedding``), which keeps the model translation invariant.
@@ -125,6 +95,35 @@ following were tried and did not close the gap:
   ``round(native_hz / oracle_intention_hz)`` future steps starting at step 0 and held constant in
   between, replace the predicted ι in training and test; where the held label is unknown the
   prediction is used.
+
+Switches measured against the default recipe but left off (each one full 35-epoch run, seed 42,
+validation split; default: vehicles / pedestrians N = 1 ADE 2.608 / 0.485 m, N = 20 minADE
+1.435 / 0.286 m, vehicle intention accuracy / balanced accuracy 74.5 / 53.2 %; constant velocity
+3.265 / 0.493 m and persistence 80.9 / 65.6 %). The default with ``seed=1`` gave 2.619 / 0.507 m,
+1.457 / 0.320 m and 77.5 / 60.0 %: seeds alone move pedestrians by 0.02-0.03 m and the vehicle
+intentions by 3-7 points. No switch moved every figure the same way by more than that, so the
+defaults stay:
+
+* ``position_weight`` 0.25 (L_traj += w · mean ||P − P̂||): decoding the ground-truth goal got much
+  closer (vehicles 0.74 → 0.38 m, pedestrians 0.31 → 0.24 m ADE on validation agents with a full
+  future), but the sampled goals did not: N = 1 2.622 / 0.477 m, N = 20 1.408 / 0.288 m,
+  intentions 72.9 / 59.3 %. So the goal samples, not the decoder, bound N = 20.
+* ``residual_base: goal`` (the step heads straight for G instead of keeping constant velocity),
+  with ``position_weight`` 0.25: 2.624 / 0.481 m, 1.406 / 0.292 m, 73.4 / 52.4 %.
+* ``mode_distance: euclidean`` (the z = 0 goal is the geometric median, the FDE-optimal point),
+  with ``position_weight`` 0.25: intentions 75.4 / 60.3 % (a stopped vehicle's median goal is to
+  stay), but N = 1 2.876 / 0.503 m.
+* ``goal_teacher_forcing`` 0.5: 2.501 / 0.506 m, 1.348 / 0.324 m, 75.6 / 54.2 %: better vehicles,
+  worse pedestrians.
+* ``data.mirror`` (mirrored training windows): 2.640 / 0.494 m, 1.353 / 0.302 m, 71.5 / 58.3 %.
+
+Why the vehicle intentions trail persistence (validation, the default model): ``Stopped`` is
+recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
+frame accuracy, against 75 % with the z = 0 goal. The heads learnt, from teacher-forced goals, to
+read the goal, and the z = 0 goal of a stopped car is the mean over "stays" and "drives off". The
+following were tried and did not close the gap:
+* adjusting the logits by the training class weights: 74.8 to 74.9 %;
+* averaging the intentions over 20 sampled goals: 73.6 %.
 """
 
 from __future__ import annotations
