@@ -7,7 +7,7 @@ import warnings
 import pytest
 
 from loki_exp import metric_keys as mk
-from loki_exp.metrics import PROTOCOLS, best_of_names
+from loki_exp.metric_keys import PROTOCOLS, best_of_names
 
 KNOWN = {
     "test/N20/minADE_joint/vehicle": mk.MetricKey("test", 20, "minADE", "vehicle", "joint"),

@@ -24,7 +24,7 @@ from rich.table import Table
 from loki_exp.data.batch import SceneBatch
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
-from loki_exp.run_record import checkpoint_info, metrics_record, update_metrics_file
+from loki_exp.run_record import write_run_record
 from loki_exp.viz import plot_scene
 
 log = logging.getLogger(__name__)
@@ -40,15 +40,14 @@ class MetricsJsonWriter(Callback):
     :func:`loki_exp.pipeline.build_run` from the run's config.
     """
 
-    def __init__(self, path: str, identity: dict[str, Any] | None = None) -> None:
+    def __init__(self, path: str) -> None:
         self.path = Path(path)
-        self.identity: dict[str, Any] = dict(identity or {})
+        self.identity: dict[str, Any] = {}
 
     def write(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         """The record of :func:`~loki_exp.run_record.metrics_record`, merged into the file."""
         if trainer.is_global_zero:
-            record = metrics_record(self.identity, pl_module.results, checkpoint_info(trainer, self.path.parent))
-            update_metrics_file(self.path, record)
+            write_run_record(self.path, self.identity, pl_module.results, trainer)
             log.info("wrote %s", self.path)
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:

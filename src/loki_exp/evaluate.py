@@ -33,7 +33,7 @@ from rich.console import Console
 from loki_exp.callbacks import summary_table
 from loki_exp.cli import run_command
 from loki_exp.pipeline import build_run, check_checkpoint
-from loki_exp.run_record import checkpoint_info, metrics_record, update_metrics_file
+from loki_exp.run_record import write_run_record
 
 
 def load_run_config(run_dir: Path) -> DictConfig:
@@ -121,8 +121,7 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
         Console().print(summary_table(run.system.results["val"], stage="val"))
     evaluation = {"evaluated_checkpoint": str(checkpoint), "evaluated_stage": stage,
                   "evaluation_overrides": list(overrides)}
-    record = metrics_record(run.identity, run.system.results, checkpoint_info(run.trainer, out.parent), evaluation)
-    return update_metrics_file(out, record)
+    return write_run_record(out, run.identity, run.system.results, run.trainer, evaluation)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -56,9 +56,8 @@ from torchmetrics import Metric
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch
-from loki_exp.metric_keys import PROTOCOLS, best_of_names, check_protocols, protocol_error, relative_key
+from loki_exp.metric_keys import best_of_names, check_protocols, protocol_error, relative_key
 
-__all__ = ["PROTOCOLS", "best_of_names"]  # re-exported: the key grammar (loki_exp.metric_keys) owns them
 #: Category names of the trajectory metrics: the paper's four plus every scored agent.
 GROUPS: tuple[str, ...] = schema.CATEGORIES + ("all",)
 #: Final-displacement error (m) above which a best-of-K forecast is a miss (Argoverse).

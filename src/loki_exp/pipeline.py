@@ -156,13 +156,14 @@ def build_run(cfg: DictConfig, with_loggers: bool = True, with_metrics_writer: b
     if not isinstance(model, ForecastModel):
         raise TypeError(f"model config built a {type(model).__name__}; expected a ForecastModel")
     system = build_system(cfg, model)
-    callbacks = instantiate_group(cfg.get("callbacks"), Callback)
-    if not with_metrics_writer:
-        callbacks = [callback for callback in callbacks if not isinstance(callback, MetricsJsonWriter)]
     identity = run_identity(cfg)
-    for callback in callbacks:
+    callbacks = []
+    for callback in instantiate_group(cfg.get("callbacks"), Callback):
         if isinstance(callback, MetricsJsonWriter):
+            if not with_metrics_writer:
+                continue
             callback.identity = identity
+        callbacks.append(callback)
     model_config = OmegaConf.to_container(cfg.model, resolve=True)
     extra = [CheckpointIdentity(model_config, identity["experiment"])]
     loggers = instantiate_group(cfg.get("logger"), Logger) if with_loggers else []

@@ -88,3 +88,10 @@ def update_metrics_file(path: Path, record: Mapping[str, Any]) -> dict[str, Any]
     merged = {**existing, **record}
     write_json_atomic(path, merged)
     return merged
+
+
+def write_run_record(path: Path, identity: Mapping[str, Any], results: Mapping[str, Mapping[str, Any]],
+                     trainer: L.Trainer, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The run's record (its checkpoints found beside ``path``) merged into ``path``: what training
+    and evaluation both write."""
+    return update_metrics_file(path, metrics_record(identity, results, checkpoint_info(trainer, path.parent), extra))

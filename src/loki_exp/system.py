@@ -22,8 +22,8 @@ from torch.optim import Optimizer
 
 from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.data.datamodule import SceneDataModule
-from loki_exp.metric_keys import best_of_names, check_protocols, metric_key, qualify
-from loki_exp.metrics import PROTOCOLS, ForecastMetrics
+from loki_exp.metric_keys import PROTOCOLS, best_of_names, check_protocols, metric_key, qualify
+from loki_exp.metrics import ForecastMetrics
 from loki_exp.models.base import ForecastModel
 
 

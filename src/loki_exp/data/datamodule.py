@@ -20,10 +20,10 @@ from torch.utils.data import DataLoader, Sampler
 
 from loki_exp.data.augment import mirror_sample
 from loki_exp.data.batch import SceneSample, collate_scenes
+from loki_exp.data.schema import SPLITS
 
 log = logging.getLogger(__name__)
 
-SPLITS = ("train", "val", "test")
 
 
 class SampleSource(Protocol):
@@ -137,12 +137,12 @@ class SceneDataModule(L.LightningDataModule):
         return int(self.samples[split][0].fut_pos.shape[1])
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        samples: Sequence[SceneSample] = self.samples[split]
+        samples: list[SceneSample] = list(self.samples[split])
         sampler = None
         if shuffle:
             draws = len(samples)
             if self.mirror:
-                samples = list(samples) + [mirror_sample(s) for s in samples]
+                samples += [mirror_sample(s) for s in samples]
             weights = None
             if self.oversample:
                 weights = torch.tensor([s.oversample_weight for s in samples], dtype=torch.double)
@@ -150,7 +150,7 @@ class SceneDataModule(L.LightningDataModule):
             trainer = self.trainer
             sampler.set_epoch(trainer.current_epoch if trainer is not None else 0)  # a resumed run's epoch
         return DataLoader(
-            list(samples),
+            samples,
             batch_size=self.batch_size if split == "train" else self.eval_batch_size,
             sampler=sampler,
             collate_fn=self.collate,

@@ -24,9 +24,8 @@ def masked_displacements(
     """
     prev = torch.cat([pos[:, :1] if first is None else first[:, None], pos[:, :-1]], dim=1)
     prev_valid = torch.cat([valid[:, :1] if first_valid is None else first_valid[:, None], valid[:, :-1]], dim=1)
-    both = valid & prev_valid
+    both = valid & prev_valid  # a new tensor: zeroing its first step leaves the inputs alone
     if first is None:
-        both = both.clone()
         both[:, 0] = False
     return torch.where(both[..., None], pos - prev, torch.zeros_like(pos)), both
 

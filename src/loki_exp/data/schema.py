@@ -111,3 +111,6 @@ CATEGORIES: tuple[str, ...] = ("pedestrian", "vehicle", "lane_change", "turn")
 #: The five ETH/UCY scenes, each the test split of one leave-one-out fold (``data.split``); read by
 #: the ETH/UCY reader (``loki_exp.data.ethucy``) and the results table (``loki_exp.results``).
 ETHUCY_SPLITS: tuple[str, ...] = ("eth", "hotel", "univ", "zara1", "zara2")
+
+#: The data splits every source yields and the data module batches.
+SPLITS: tuple[str, ...] = ("train", "val", "test")

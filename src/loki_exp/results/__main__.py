@@ -23,7 +23,7 @@ from typing import Sequence
 
 import pandas as pd
 
-from loki_exp.metrics import PROTOCOLS
+from loki_exp.metric_keys import PROTOCOLS
 from loki_exp.results import figures, tables
 from loki_exp.results.collect import RunFileError, load_runs
 

@@ -19,10 +19,10 @@ from loki_exp.data.cache import cached, file_fingerprints
 from loki_exp.data.errors import DataFormatError, read_utf8
 from loki_exp.data.loki.layout import source_files
 from loki_exp.data.loki.reader import load_scenes
+from loki_exp.data.schema import SPLITS
 from loki_exp.data.windows import WindowConfig, build_samples, split_scenarios
 
 log = logging.getLogger(__name__)
-SPLITS = ("train", "val", "test")  # = datamodule.SPLITS (a test checks), kept here to avoid importing Lightning
 
 
 def _line_of_name(text: str, name: str, occurrence: int = 1) -> int | None:
@@ -92,17 +92,17 @@ class LokiSource:
         return self._samples[split]
 
     def _load_all(self) -> dict[str, list[SceneSample]]:
+        if self.cache_dir is None:
+            return self._build()
+        root = self.root.resolve()
         extra = [self.split_file] if self.split_file is not None else []
         key = {
             "source": "loki",
-            "root": str(self.root.resolve()),
+            "root": str(root),
             "files": file_fingerprints(source_files(self.root) + extra),
             "windows": asdict(self.windows),
             "split_file": None if self.split_file is None else str(self.split_file.resolve()),
         }
-        if self.cache_dir is None:
-            return self._build()
-        root = self.root.resolve()
         name = f"loki-{root.name}-{hashlib.sha256(str(root).encode()).hexdigest()[:8]}"
         return cached(key, self._build, self.cache_dir, name=name)
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from loki_exp.data import schema
-from loki_exp.data.loki import rotation_zyx
+from loki_exp.data.loki.geometry import rotation_zyx
 from loki_exp.data.loki_format import Box3D, Object2D, frame_file_name, write_label2d, write_label3d, write_odom
 from loki_exp.data.sumo import camera
 from loki_exp.data.sumo.demand import ALL_TYPES
