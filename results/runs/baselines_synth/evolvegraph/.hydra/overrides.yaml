@@ -1,0 +1,2 @@
+- +experiment=evolvegraph
+- experiment_name=bl_evolvegraph_e8

@@ -1,0 +1,2 @@
+- +experiment=pecnet
+- experiment_name=bl_pecnet_s1_lr1e-3_e40

@@ -1,0 +1,2 @@
+- +experiment=sgan
+- experiment_name=bl_sgan_final

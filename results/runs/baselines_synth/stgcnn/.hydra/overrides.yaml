@@ -1,0 +1,2 @@
+- +experiment=stgcnn
+- experiment_name=bl_stgcnn_final
