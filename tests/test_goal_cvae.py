@@ -23,6 +23,26 @@ def test_mlp_follows_the_supplement_table_rows():
         mlp([5])
 
 
+
+def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval():
+    net = mlp([4, 64, 64, 3], dropout=0.5)
+    kinds = [type(m) for m in net]
+    assert kinds == [nn.Linear, nn.ReLU, nn.Dropout, nn.Linear, nn.ReLU, nn.Dropout, nn.Linear]
+    x = torch.randn(256, 4)
+    net.eval()
+    plain = nn.Sequential(*[m for m in net if not isinstance(m, nn.Dropout)])
+    torch.testing.assert_close(net(x), plain(x))  # eval: exactly the table's stack
+    net.train()
+    torch.manual_seed(0)
+    hidden = net[:3](x)  # after the first Dropout: about half the units zeroed, the rest scaled by 2
+    relu = net[:2](x)
+    zeroed = (hidden == 0) & (relu > 0)
+    assert 0.4 < zeroed.float().sum() / (relu > 0).float().sum() < 0.6
+    kept = hidden != 0
+    torch.testing.assert_close(hidden[kept], 2 * relu[kept])
+    with pytest.raises(ValueError, match="dropout"):
+        mlp([2, 3], dropout=1.0)
+
 @pytest.mark.parametrize("sizes, condition, latent", [(PECNET_SIZES, 16, 16), (LOKI_SIZES, 64, 16)])
 def test_cvae_widths_for_pecnet_and_loki(sizes, condition, latent):
     cvae = GoalCVAE(**sizes)

@@ -13,6 +13,7 @@ from scenes import fit_one_batch, make_batch, make_scene
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, collate_scenes
 from loki_exp.models.goal_cvae import GoalCVAE
+from loki_exp.models.goal_selection import kmeans_goals
 from loki_exp.models.loki import LokiModel, inverse_frequency_weights, oracle_intentions
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -85,7 +86,7 @@ def test_total_is_the_weighted_sum_of_the_terms():
 
 def test_position_term_is_the_ade_of_the_decoded_ground_truth_goal_in_model_units():
     batch = make_batch(seed=4)
-    net = model(goal_teacher_forcing=1.0).train()
+    net = model(goal_teacher_forcing=1.0, intention_dropout=0.0).train()  # no dropout: two passes agree
     terms = net.loss(batch)
     frame, cv_step = net.frames(batch)
     context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
@@ -241,10 +242,55 @@ def test_single_shot_is_deterministic_and_twenty_samples_are_distinct():
     endpoints = samples[:, :, -1].transpose(0, 1)  # [A, 20, 2]
     gaps = torch.cdist(endpoints, endpoints) + torch.eye(20) * 1e9
     assert gaps.min() > 0  # untrained, the decoder barely reacts to z; the trained spread is checked in the overfit test
-    assert net.truncation_sigma(1) == 0.0 and net.truncation_sigma(20) == pytest.approx(2.0)
+    assert net.truncation_sigma(1) == 0.0 and net.truncation_sigma(20) == pytest.approx(1.5)
     assert model(sigma_multi=1.1).truncation_sigma(20) == pytest.approx(1.1)  # the paper's
     per_type = model(sigma_multi=1.0, pedestrian_sigma_multi=3.0).truncation_sigma(20, torch.tensor([0, 1, 0]))
     assert per_type.tolist() == [1.0, 3.0, 1.0]  # vehicle, pedestrian, vehicle
+
+
+def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
+    batch = make_batch(seed=10)
+    net = model(goal_candidates=50)
+    frame, cv_step = net.frames(batch)
+    context = net.encode_observation(batch, frame)
+    torch.manual_seed(3)
+    goals = net.sample_goals(batch, context, 20)
+    torch.manual_seed(3)
+    candidates = net.goal_proposal.sample(context, 50, 1.5)
+    torch.testing.assert_close(goals, kmeans_goals(candidates, 20))
+    # each centre is the mean of the candidates nearest to it, so it lies inside their spread
+    low, high = candidates.min(0).values, candidates.max(0).values
+    assert ((goals >= low - 1e-5) & (goals <= high + 1e-5)).all()
+    # N = 1 and M <= K keep the paper's draws; a non-positive M is refused
+    assert torch.equal(predict(net, batch, 1), predict(model(), batch, 1))
+    same_count = model(goal_candidates=20)
+    torch.manual_seed(3)
+    kept = same_count.sample_goals(batch, context, 20)
+    torch.manual_seed(3)
+    assert torch.equal(kept, net.goal_proposal.sample(context, 20, 1.5))
+    with pytest.raises(ValueError, match="goal_candidates"):
+        model(goal_candidates=0)
+
+
+def test_mode_intention_goal_trains_the_heads_on_the_z0_decode():
+    """``intention_goal: mode``: the intention loss is the one of a decode from the z = 0 goal."""
+    batch = make_batch(seed=4)
+    net = model(intention_goal="mode", intention_dropout=0.0).train()  # no dropout: two passes agree
+    torch.manual_seed(0)
+    losses = net.loss(batch)
+    frame, cv_step = net.frames(batch)
+    context = net.encode_observation(batch, frame)
+    with torch.no_grad():
+        mode_goal = net.goal_proposal.sample(context, 1, 0.0)
+        out = net.decode_goals(batch, context, mode_goal, frame, cv_step)
+        torch.testing.assert_close(losses["intent"], net.intention_loss(batch, out))
+        # the trajectory term is still the one of the ground-truth goal's decode (the paper's)
+        torch.manual_seed(0)
+        reference = model(intention_goal="decoder", intention_dropout=0.0).train().loss(batch)
+    torch.testing.assert_close(losses["traj"], reference["traj"])
+    assert not torch.allclose(losses["intent"], reference["intent"])
+    with pytest.raises(ValueError, match="intention_goal"):
+        model(intention_goal="sampled")
 
 
 def test_world_metres_out_translation_invariant():

@@ -21,9 +21,11 @@ alpha_goal: 1.0  # alpha_2
 alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
 mode_distance: squared  # of that term: squared (the conditional mean) | euclidean (the geometric median, FDE-optimal)
 position_weight: 0.0  # beyond the paper: L_traj += w * mean ||P - P_hat|| over the future positions
+intention_goal: decoder  # intention loss on the trajectory's decode (decoder: the paper) or on a second copy decoded from the z = 0 goal (mode)
 goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
-sigma_multi: 2.0  # z ~ N(0, 2.0) for N > 1: chosen on validation (1.1 / 1.5 / 2.0 -> vehicles 1.655 / 1.591 / 1.547 m minADE); the paper's 1.1
+sigma_multi: 1.5  # z ~ N(0, 1.5²) for N > 1, chosen on validation with goal_candidates (docstring); the paper's 1.1
+goal_candidates: 200  # N > 1: the N k-means centres of M = 200 draws (goal_selection; docstring); null = N draws (the paper)
 pedestrian_sigma_multi: null  # pedestrians' sigma for N > 1 (null: sigma_multi); 3 and 4 measured on validation: worse vehicles (docstring)
 vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
 pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
@@ -40,6 +42,8 @@ graph_per_step: true  # rebuild the radius graph at every future step from the p
 goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
 intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
 intention_persistence: 4.0  # intention logits += W one-hot(last observed action), W = 4 I at init (0: off)
+intention_dropout: 0.3  # Dropout after each hidden layer of the intention heads (paper: none; docstring)
+goal_dropout: 0.0  # and of the goal decoder D
 intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges

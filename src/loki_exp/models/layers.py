@@ -12,20 +12,32 @@ from typing import Sequence
 from torch import Tensor, nn
 
 
-def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.ReLU, final_activation: bool = False) -> nn.Sequential:
+def mlp(
+    sizes: Sequence[int],
+    activation: type[nn.Module] = nn.ReLU,
+    final_activation: bool = False,
+    dropout: float = 0.0,
+) -> nn.Sequential:
     """``Linear(s0, s1), act, Linear(s1, s2), act, ..., Linear(s_{n-1}, s_n)``.
 
     ``sizes`` lists the input width then every layer's output width (at least two entries). The
     last Linear has no activation unless ``final_activation`` (the tables end on a bare Linear).
+    ``dropout`` > 0 puts a ``Dropout(dropout)`` after every hidden activation (a regulariser the
+    tables do not list; off by default, so the stack is exactly the table's).
     """
     sizes = [int(s) for s in sizes]
     if len(sizes) < 2 or any(s <= 0 for s in sizes):
         raise ValueError(f"mlp needs at least two positive widths (input, output), got {sizes}")
+    if not 0.0 <= dropout < 1.0:
+        raise ValueError(f"mlp dropout must be in [0, 1), got {dropout}")
     layers: list[nn.Module] = []
     for i, (width_in, width_out) in enumerate(zip(sizes[:-1], sizes[1:])):
         layers.append(nn.Linear(width_in, width_out))
-        if i < len(sizes) - 2 or final_activation:
+        hidden = i < len(sizes) - 2
+        if hidden or final_activation:
             layers.append(activation())
+        if hidden and dropout:
+            layers.append(nn.Dropout(dropout))
     return nn.Sequential(*layers)
 
 

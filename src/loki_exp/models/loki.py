@@ -46,14 +46,33 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
 * **Goal teacher forcing** (``goal_teacher_forcing``, paper: 1): the paper decodes the ground-truth
   goal in training. Decoding the z = 0 goal for half of the agents gave a better N = 1 (3.00 vs
   3.19 m on vehicles) but a worse N = 20 (2.40 vs 2.23 m minADE): the default follows the paper.
-* **Truncation σ for N = 20** (``sigma_multi``, paper 1.1) is a test-time setting: on validation
-  (``python -m loki_exp.evaluate RUN --stage val --set model.sigma_multi=S``, the 25-epoch main
-  job) σ = 1.1 / 1.5 / 2.0 gave minADE 1.655 / 1.591 / 1.547 m on vehicles and 0.365 / 0.343 /
-  0.324 m on pedestrians: the default is 2.0 (``model.sigma_multi=1.1`` gives the paper's).
-  ``pedestrian_sigma_multi`` gives pedestrians a σ of their own. On the 35-epoch main job's
-  validation split, σ_ped = 3 / 4 gave pedestrians 0.282 / 0.285 m against 0.286 m at 2.0, but
-  vehicles 1.467 / 1.470 m against 1.435 m: pedestrians' sampled futures reach vehicles through the
-  scene graph. So it stays null, i.e. ``sigma_multi`` for every agent.
+* **N = 20 goals** (``goal_candidates``, ``sigma_multi``; paper: 20 draws at σ = 1.1): test-time
+  settings (``python -m loki_exp.evaluate RUN --stage val --set model.goal_candidates=M --set
+  model.sigma_multi=S``). 20 independent draws pile up near the mode; the 20 k-means centres of M
+  draws (:mod:`loki_exp.models.goal_selection`) cover the distribution. On the intention-dropout
+  model's validation split (minADE vehicles / pedestrians / turn): 20 draws at σ = 2.0 (the previous
+  default, chosen over 1.1 / 1.5 in an earlier run: 1.655 / 1.591 / 1.547 m on vehicles) 1.369 /
+  0.288 / 2.542 m; M = 100 at σ = 1.0 / 1.5: 1.256 / 0.306 / 2.391 and 1.244 / 0.282 / 2.341 m;
+  M = 200 at σ = 1.0 / 1.5 / 2.0: 1.216 / 0.297 / 2.321, **1.226 / 0.274 / 2.135** and 1.354 /
+  0.270 / 2.227 m; M = 400 at σ = 1.5: 1.232 / 0.270 / 2.079 m. Default M = 200, σ = 1.5.
+  ``pedestrian_sigma_multi`` gives pedestrians a σ of their own (without candidates, σ_ped = 3 / 4
+  gave pedestrians 0.282 / 0.285 m against 0.286 m but vehicles 1.467 / 1.470 m against 1.435 m:
+  pedestrians' futures reach vehicles through the scene graph), so it stays null.
+* **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
+  agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
+  lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
+  3.99 units from it (train split: 4.11 and 3.89): a pedestrian's departure from constant velocity
+  (a corner, a crossing, a stop) is hardly predictable from its own track. The sampled goals'
+  spread (σ = 1: 4.8 / 3.4 units along / across) matches that of the endpoints, so the best of 20
+  is what 20 draws of an uninformative, calibrated distribution give (minFDE 0.49 m).
+* **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
+  the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
+  the training split against 2.301 on validation (both with teacher-forced goals); with dropout
+  0.131 against 1.723, and on validation N = 1 2.619 / 0.474 m, N = 20 (20 draws, σ = 2) 1.369 /
+  0.288 m, vehicle intention accuracy / balanced accuracy 75.3 / 59.4 % (pedestrians 91.8 / 77.3 %)
+  against 2.608 / 0.485 m, 1.435 / 0.286 m, 74.5 / 53.2 % (91.8 / 75.0 %) without. Dropout 0.5
+  (with the N = 20 goals above): 2.646 / 0.488 m, 1.184 / 0.272 m, 73.7 / 57.7 % against 0.3's
+  2.619 / 0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
@@ -96,13 +115,12 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   between, replace the predicted ι in training and test; where the held label is unknown the
   prediction is used.
 
-Switches measured against the default recipe but left off (each one full 35-epoch run, seed 42,
-validation split; default: vehicles / pedestrians N = 1 ADE 2.608 / 0.485 m, N = 20 minADE
+Switches measured against the recipe without intention dropout and left off (each one full
+35-epoch run, seed 42, validation split, 20 draws at σ = 2; that recipe: vehicles / pedestrians N = 1 ADE 2.608 / 0.485 m, N = 20 minADE
 1.435 / 0.286 m, vehicle intention accuracy / balanced accuracy 74.5 / 53.2 %; constant velocity
 3.265 / 0.493 m and persistence 80.9 / 65.6 %). The default with ``seed=1`` gave 2.619 / 0.507 m,
 1.457 / 0.320 m and 77.5 / 60.0 %: seeds alone move pedestrians by 0.02-0.03 m and the vehicle
-intentions by 3-7 points. No switch moved every figure the same way by more than that, so the
-defaults stay:
+intentions by 3-7 points. No switch moved every figure the same way by more than that:
 
 * ``position_weight`` 0.25 (L_traj += w · mean ||P − P̂||): decoding the ground-truth goal got much
   closer (vehicles 0.74 → 0.38 m, pedestrians 0.31 → 0.24 m ADE on validation agents with a full
@@ -117,7 +135,20 @@ defaults stay:
   worse pedestrians.
 * ``data.mirror`` (mirrored training windows): 2.640 / 0.494 m, 1.353 / 0.302 m, 71.5 / 58.3 %.
 
-Why the vehicle intentions trail persistence (validation, the default model): ``Stopped`` is
+Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own figures above:
+2.619 / 0.474 m, 1.369 / 0.288 m, 75.3 / 59.4 %), left off:
+
+* ``goal_dropout`` 0.2 (dropout in the goal decoder too): 2.678 / 0.495 m, 1.414 / 0.300 m,
+  75.5 / 57.8 %; the goal loss's train / validation gap did not shrink (37.1 / 51.5 against 35.5 / 52.0).
+* ``intent_weight_power`` 0 (unweighted cross-entropy): 2.635 / 0.485 m, 1.471 / 0.299 m, 72.2 / 49.3 %.
+* ``goal_teacher_forcing`` 0.5: 2.562 / 0.502 m, 1.362 / 0.345 m, 79.4 / 59.3 %: vehicles better,
+  pedestrians worse (their N = 20 by 0.06 m).
+* ``intention_goal: mode`` (the intention loss on a second graph copy decoded from the z = 0 goal,
+  the one N = 1 reads; 35 % longer epochs): 2.748 / 0.511 m, 1.497 / 0.334 m, 67.3 / 51.1 %; with
+  ``position_weight`` 0.25: 2.584 / 0.492 m, 1.402 / 0.292 m, 71.7 / 53.8 %. Training the heads on the
+  goal they are tested with made them worse, so the gap is not the teacher-forced goal alone.
+
+Why the vehicle intentions trail persistence (validation, the model without intention dropout): ``Stopped`` is
 recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
 frame accuracy, against 75 % with the z = 0 goal. The heads learnt, from teacher-forced goals, to
 read the goal, and the z = 0 goal of a stopped car is the mean over "stays" and "drives off". The
@@ -145,6 +176,7 @@ from loki_exp.models.agent_graph import scene_pairs
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
+from loki_exp.models.goal_selection import kmeans_goals
 from loki_exp.models.layers import mlp
 
 log = logging.getLogger(__name__)
@@ -170,6 +202,12 @@ class DecoderOutput:
     velocity: Tensor  # [N, T_fut, 2] per-frame displacement in the agent's frame, model units
     vehicle_logits: Tensor | None  # [N, T_fut, 8]
     pedestrian_logits: Tensor | None  # [N, T_fut, 5]
+
+    def copy(self, index: int, num_agents: int) -> DecoderOutput:
+        """The rows of graph copy ``index`` (copies are stacked in blocks of ``num_agents``)."""
+        rows = slice(index * num_agents, (index + 1) * num_agents)
+        pick = lambda x: x[rows] if x is not None else None
+        return DecoderOutput(self.velocity[rows], pick(self.vehicle_logits), pick(self.pedestrian_logits))
 
 
 @dataclass
@@ -234,6 +272,7 @@ class SceneGraphDecoder(nn.Module):
         residual_velocity: bool,
         residual_base: str,
         intention_persistence: float,
+        intention_dropout: float,
         agent_radius: float,
         road_radius: float,
     ) -> None:
@@ -253,8 +292,8 @@ class SceneGraphDecoder(nn.Module):
         self.edge_attr = mlp(edge_attr_sizes)
         self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
         self.transformer_conv = TransformerConv(state, state, heads=1, edge_dim=edge_attr_sizes[-1])
-        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes)
-        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes)
+        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes, dropout=intention_dropout)
+        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes, dropout=intention_dropout)
         self.trajectory_predictor = mlp(trajectory_sizes)
         gru_inputs = 4 + 2 * goal_in_decoder_input + NUM_INTENT_INPUTS * intention_in_state
         self.rnn_future = nn.GRUCell(gru_inputs, state)
@@ -420,9 +459,11 @@ class LokiModel(ForecastModel):
         mode_distance: str = "squared",
         position_weight: float = 0.0,
         goal_teacher_forcing: float = 1.0,
+        intention_goal: str = "decoder",
         sigma_single: float = 0.0,
-        sigma_multi: float = 2.0,
+        sigma_multi: float = 1.5,
         pedestrian_sigma_multi: float | None = None,
+        goal_candidates: int | None = 200,
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 0.25,
         agent_frame: bool = True,
@@ -437,6 +478,8 @@ class LokiModel(ForecastModel):
         intention_in_state: bool = True,
         intention_persistence: float = 4.0,
         intent_weight_power: float = 0.5,
+        intention_dropout: float = 0.0,  # the table's stack (and older checkpoints' layout); the config sets 0.3
+        goal_dropout: float = 0.0,
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
     ) -> None:
@@ -452,8 +495,14 @@ class LokiModel(ForecastModel):
             raise ValueError(f"mode_distance={mode_distance!r}; expected 'squared' or 'euclidean'")
         self.mode_distance, self.position_weight = mode_distance, position_weight
         self.goal_teacher_forcing = goal_teacher_forcing
+        if intention_goal not in ("decoder", "mode"):
+            raise ValueError(f"intention_goal={intention_goal!r}; expected 'decoder' or 'mode'")
+        self.intention_goal = intention_goal
         self.sigma_single, self.sigma_multi = sigma_single, sigma_multi
         self.pedestrian_sigma_multi = pedestrian_sigma_multi
+        if goal_candidates is not None and goal_candidates < 1:
+            raise ValueError(f"goal_candidates={goal_candidates}; expected null or a positive count")
+        self.goal_candidates = goal_candidates
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.agent_frame, self.frame_min_speed = agent_frame, frame_min_speed
         self.goal_relative_to_cv = goal_relative_to_cv
@@ -463,7 +512,7 @@ class LokiModel(ForecastModel):
         # Observation encoder: GRU(21 -> 64).
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS, encoder_hidden)
         # Long-term goal proposal network (PECNet CVAE), conditioned on the 64-d history encoding.
-        self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes)
+        self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes, goal_dropout)
         state = encoder_hidden + self.goal_proposal.destination_dim  # 64 + 16 = 80
         self._check_widths(
             state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes
@@ -474,7 +523,7 @@ class LokiModel(ForecastModel):
             use_intention=use_intention, use_scene_graph=use_scene_graph, graph_per_step=graph_per_step,
             goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
             residual_velocity=residual_velocity, residual_base=residual_base, intention_persistence=intention_persistence,
-            agent_radius=agent_radius, road_radius=road_radius,
+            intention_dropout=intention_dropout, agent_radius=agent_radius, road_radius=road_radius,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
@@ -642,7 +691,13 @@ class LokiModel(ForecastModel):
         if self.goal_teacher_forcing < 1.0:
             forced = forced & (torch.rand(has_goal.shape, device=goal.device) < self.goal_teacher_forcing)
         decoder_goal = torch.where(forced[:, None], goal, mode_goal.detach())
-        out = self.decode_goals(batch, context, decoder_goal[None], frame, cv_step)
+        if self.intention_goal == "mode" and self.use_intention:
+            # A second graph copy decodes every agent from its z = 0 goal, the N = 1 forecast's; the
+            # intention heads are trained there, the trajectory on the first copy.
+            both = self.decode_goals(batch, context, torch.stack([decoder_goal, mode_goal.detach()]), frame, cv_step)
+            out, out_intent = both.copy(0, batch.num_agents), both.copy(1, batch.num_agents)
+        else:
+            out = out_intent = self.decode_goals(batch, context, decoder_goal[None], frame, cv_step)
 
         path = torch.cat([batch.last_obs_pos[:, None], batch.fut_pos], dim=1)
         true_vel = frame.to_local(path[:, 1:] - path[:, :-1])
@@ -654,7 +709,7 @@ class LokiModel(ForecastModel):
         pos_mask = batch.has_loss[:, None] & batch.fut_valid
         traj_pos = _masked_mean((out.velocity.cumsum(dim=1) - true_offset).norm(dim=-1), pos_mask)
 
-        intent = self.intention_loss(batch, out) if self.use_intention else traj.new_zeros(())
+        intent = self.intention_loss(batch, out_intent) if self.use_intention else traj.new_zeros(())
         gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal + self.alpha_mode * gpn_mode
         total = (self.lambda_gpn * gpn + self.lambda_intent * intent
                  + self.lambda_traj * (traj + self.position_weight * traj_pos))
@@ -678,13 +733,22 @@ class LokiModel(ForecastModel):
             )
         return total
 
+    def sample_goals(self, batch: SceneBatch, context: Tensor, num_samples: int) -> Tensor:
+        """K goals per agent [K, A, 2] (the CVAE's units): K draws with the truncation σ (the paper),
+        or, with ``goal_candidates`` M > K, the K k-means centres of M draws (they cover the
+        distribution instead of piling up near its mode)."""
+        sigma = self.truncation_sigma(num_samples, batch.agent_type)
+        if num_samples == 1 or self.goal_candidates is None or self.goal_candidates <= num_samples:
+            return self.goal_proposal.sample(context, num_samples, sigma)
+        return kmeans_goals(self.goal_proposal.sample(context, self.goal_candidates, sigma), num_samples)
+
     @torch.no_grad()
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
         k, a = num_samples, batch.num_agents
         frame, cv_step = self.frames(batch)
         context = self.encode_observation(batch, frame)
-        goals = self.goal_proposal.sample(context, k, self.truncation_sigma(k, batch.agent_type))  # [K, A, 2]
+        goals = self.sample_goals(batch, context, k)  # [K, A, 2]
         out = self.decode_goals(batch, context, goals, frame, cv_step)
         offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None

@@ -47,14 +47,20 @@ model:
   alpha_kl: 1.0
   alpha_goal: 1.0
   alpha_mode: 1.0
+  mode_distance: squared
+  position_weight: 0.0
+  intention_goal: decoder
   goal_teacher_forcing: 1.0
   sigma_single: 0.0
-  sigma_multi: 2.0
+  sigma_multi: 1.5
+  goal_candidates: 200
+  pedestrian_sigma_multi: null
   vehicle_scale: 1.0
   pedestrian_scale: 0.25
   agent_frame: true
   frame_min_speed: 1.0
   residual_velocity: true
+  residual_base: cv
   goal_relative_to_cv: true
   cv_k_vehicle: 1
   cv_k_pedestrian: 5
@@ -62,6 +68,8 @@ model:
   goal_in_decoder_input: true
   intention_in_state: true
   intention_persistence: 4.0
+  intention_dropout: 0.3
+  goal_dropout: 0.0
   intent_weight_power: 0.5
   agent_radius: 20.0
   road_radius: 35.0
