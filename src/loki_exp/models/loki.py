@@ -155,6 +155,17 @@ read the goal, and the z = 0 goal of a stopped car is the mean over "stays" and 
 following were tried and did not close the gap:
 * adjusting the logits by the training class weights: 74.8 to 74.9 %;
 * averaging the intentions over 20 sampled goals: 73.6 %.
+
+With intention dropout (the default; validation, N = 1) the per-class recall is, model against
+persistence: Moving 82.8 / 73.0 %, Stopped 55.7 / 79.7 %, Parked 97.2 / 100 %, Turn left 81.1 / 100 %,
+Turn right 35.8 / 36.2 %, Lane change 3.6 / 4.4 %: the model foresees more departures than happen.
+Adding a test-time bias b to the logit of the last observed action moves it monotonically towards
+persistence (vehicles b = 2 / 4 / 8: 78.4 / 61.9, 80.1 / 63.4, 81.1 / 64.8 % accuracy / balanced
+accuracy; persistence 80.9 / 65.6 %), while pedestrians, already ahead of persistence (91.8 / 77.3
+against 90.1 / 68.8 %), peak at b = 3 (92.4 / 76.5 %). So the vehicle heads' departures from
+persistence carry no net signal: when a stopped car drives off depends mostly on its signal, which
+the model does not observe (LOKI annotates traffic lights in the camera view only; this model, as
+the paper's, has no traffic-light input). No bias is applied.
 """
 
 from __future__ import annotations
