@@ -97,6 +97,25 @@ def test_position_term_is_the_ade_of_the_decoded_ground_truth_goal_in_model_unit
     assert torch.allclose(terms["traj_pos"], ade_units, atol=1e-4)
 
 
+def test_teacher_forcing_per_agent_type_picks_each_agents_decoder_goal(monkeypatch):
+    """Vehicles at rate 0 follow their z = 0 goal, pedestrians at rate 1 their ground-truth goal."""
+    batch = make_batch(seed=4)
+    net = model(goal_teacher_forcing=0.0, pedestrian_goal_teacher_forcing=1.0).train()
+    seen = []
+    decode = net.decode_goals
+    monkeypatch.setattr(net, "decode_goals", lambda b, c, goals, f, v: seen.append(goals[0]) or decode(b, c, goals, f, v))
+    net.loss(batch)
+    with torch.no_grad():
+        frame, cv_step = net.frames(batch)
+        context = net.encode_observation(batch, frame)
+        truth = net.ground_truth_goal(batch, frame, cv_step)
+        mode = net.goal_proposal.sample(context, 1, 0.0)[0]
+    is_ped = batch.agent_type == schema.PEDESTRIAN
+    assert is_ped.any() and (~is_ped).any() and batch.fut_valid[:, -1].all()
+    torch.testing.assert_close(seen[0][is_ped], truth[is_ped])
+    torch.testing.assert_close(seen[0][~is_ped], mode[~is_ped])
+
+
 def test_euclidean_mode_distance_is_the_root_of_the_squared_one_for_one_agent():
     batch = make_batch(seed=5, num_scenes=1, num_agents=1, num_roads=1)
     squared, euclidean = (model(mode_distance=d).train().loss(batch)["gpn_mode"] for d in ("squared", "euclidean"))

@@ -23,6 +23,7 @@ mode_distance: squared  # of that term: squared (the conditional mean) | euclide
 position_weight: 0.0  # beyond the paper: L_traj += w * mean ||P - P_hat|| over the future positions
 intention_goal: decoder  # intention loss on the trajectory's decode (decoder: the paper) or on a second copy decoded from the z = 0 goal (mode)
 goal_teacher_forcing: 1.0  # fraction of agents decoded from the ground-truth goal in training (paper: all)
+pedestrian_goal_teacher_forcing: null  # pedestrians' own fraction (null: goal_teacher_forcing)
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 1.5  # z ~ N(0, 1.5²) for N > 1, chosen on validation with goal_candidates (docstring); the paper's 1.1
 goal_candidates: 200  # N > 1: the N k-means centres of M = 200 draws (goal_selection; docstring); null = N draws (the paper)

@@ -470,6 +470,7 @@ class LokiModel(ForecastModel):
         mode_distance: str = "squared",
         position_weight: float = 0.0,
         goal_teacher_forcing: float = 1.0,
+        pedestrian_goal_teacher_forcing: float | None = None,
         intention_goal: str = "decoder",
         sigma_single: float = 0.0,
         sigma_multi: float = 1.5,
@@ -506,6 +507,7 @@ class LokiModel(ForecastModel):
             raise ValueError(f"mode_distance={mode_distance!r}; expected 'squared' or 'euclidean'")
         self.mode_distance, self.position_weight = mode_distance, position_weight
         self.goal_teacher_forcing = goal_teacher_forcing
+        self.pedestrian_goal_teacher_forcing = pedestrian_goal_teacher_forcing
         if intention_goal not in ("decoder", "mode"):
             raise ValueError(f"intention_goal={intention_goal!r}; expected 'decoder' or 'mode'")
         self.intention_goal = intention_goal
@@ -699,8 +701,11 @@ class LokiModel(ForecastModel):
         # ``goal_teacher_forcing`` of the agents; the others, and agents without a ground-truth
         # endpoint, follow the CVAE's z = 0 goal, the one they will follow at N = 1.
         forced = has_goal
-        if self.goal_teacher_forcing < 1.0:
-            forced = forced & (torch.rand(has_goal.shape, device=goal.device) < self.goal_teacher_forcing)
+        rate = torch.full(has_goal.shape, self.goal_teacher_forcing, device=goal.device)
+        if self.pedestrian_goal_teacher_forcing is not None:
+            rate = torch.where(batch.agent_type == schema.PEDESTRIAN, self.pedestrian_goal_teacher_forcing, rate)
+        if (rate < 1.0).any():
+            forced = forced & (torch.rand(has_goal.shape, device=goal.device) < rate)
         decoder_goal = torch.where(forced[:, None], goal, mode_goal.detach())
         if self.intention_goal == "mode" and self.use_intention:
             # A second graph copy decodes every agent from its z = 0 goal, the N = 1 forecast's; the
