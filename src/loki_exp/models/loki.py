@@ -147,6 +147,9 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   the one N = 1 reads; 35 % longer epochs): 2.748 / 0.511 m, 1.497 / 0.334 m, 67.3 / 51.1 %; with
   ``position_weight`` 0.25: 2.584 / 0.492 m, 1.402 / 0.292 m, 71.7 / 53.8 %. Training the heads on the
   goal they are tested with made them worse, so the gap is not the teacher-forced goal alone.
+* ``goal_teacher_forcing`` 0.5 for vehicles only (``pedestrian_goal_teacher_forcing`` 1), with the
+  N = 20 goals above: 2.481 / 0.501 m, 1.134 / 0.277 m, 68.3 / 54.7 % against the default's 2.619 /
+  0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %: vehicles' trajectories better, their intentions worse.
 
 Why the vehicle intentions trail persistence (validation, the model without intention dropout): ``Stopped`` is
 recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
