@@ -5,7 +5,7 @@ metrics.json files. Writes into DIR:
 
 * ``tables/``: ``table2_n1`` and ``table3_n20`` (per category and method), ``intention`` (accuracy and
   balanced accuracy), ``extra_metrics`` (miss rate, Brier-minFDE, KDE NLL), ``annotation_frequency``,
-  ``ethucy``, each as .md/.tex/.csv (a table the runs do not allow is not written);
+  ``ethucy``, ``claims`` (the paper's claims checked one by one), each as .md/.tex/.csv (a table the runs do not allow is not written);
 * ``figures/``: ``annotation_frequency.png``, ``intention_horizon.png``, ``confusion_<experiment>.png``;
 * ``runs.csv``: every run found (finished or not, with its status), every scalar metric.
 
@@ -24,7 +24,7 @@ from typing import Sequence
 import pandas as pd
 
 from loki_exp.metric_keys import PROTOCOLS
-from loki_exp.results import figures, tables
+from loki_exp.results import claims, figures, tables
 from loki_exp.results.collect import RunFileError, load_runs
 
 #: runs.csv leaves out the absolute folder (it changes with the checkout) and matrix-valued keys.
@@ -71,6 +71,21 @@ def trajectory_tables(runs: pd.DataFrame, out: Path, stage: str, protocol: str |
     return written
 
 
+def claims_table(runs: pd.DataFrame, out: Path, stage: str) -> list[Path]:
+    """The paper's claims checked on the LOKI-format runs (with the missing runs they need as notes)."""
+    trajectory = tables.table_runs(runs)
+    if tables.complete(trajectory).empty:
+        return []
+    table = claims.claims_table(runs, stage, tables.max_samples(tables.complete(trajectory), stage))
+    oracle = runs[runs["experiment"] == claims.ORACLE]
+    notes = tables.missing_notes(trajectory) + tables.missing_notes(
+        oracle, lambda hz: f"oracle intentions at {hz} Hz", by="oracle_intention_hz")
+    caption = (f"The paper's claims on these runs, {stage} split: our statistic per seed (methods paired by seed), "
+               "mean ± std over seeds; 'yes'/'no': the paper's direction or not, by more than the std; "
+               "'within seed noise': |mean| <= std")
+    return tables.write_table("claims", out, table, lambda pm: claims.claims_wide(table, pm), caption, notes)
+
+
 def make_all(run_paths: Sequence[Path], out: Path, protocol: str | None = None, stage: str = "test") -> list[Path]:
     """Every table and figure the runs allow; returns the files written."""
     runs = load_runs(run_paths)
@@ -86,6 +101,7 @@ def make_all(run_paths: Sequence[Path], out: Path, protocol: str | None = None, 
                                       lambda pm: tables.annotation_frequency_wide(freq, pm),
                                       "Oracle intentions at reduced annotation frequency: (min)ADE (m)", notes)
         written.append(figures.annotation_frequency_figure(freq, figure_dir / "annotation_frequency.png"))
+    written += claims_table(runs, table_dir, stage)
     eth = tables.ethucy_table(runs, stage)
     written += tables.write_table("ethucy", table_dir, eth, lambda pm: eth,
                                   "ETH/UCY minADE20/minFDE20 (m): our reruns and published numbers, protocol named",
