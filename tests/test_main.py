@@ -83,6 +83,7 @@ def test_run_folder_holds_config_checkpoints_and_metrics_json(finished_run: Path
     assert (finished_run / metrics["best_checkpoint"]).is_file()
     assert metrics["best/val/N4/minADE/all"] > 0  # the checkpoint monitor follows optimized_metric
     assert metrics["config"]["system"]["lr"] == 0.05
+    assert metrics["cost/wall_s"] > 0 and metrics["cost/cpu_s"] > 0 and metrics["cost/peak_rss_mb"] > 100
 
 
 def test_evaluate_reproduces_the_run_test_metrics(finished_run: Path, tmp_path: Path, capsys) -> None:

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+from loki_exp import run_record
 from loki_exp.run_record import CheckpointInfo, metrics_record, update_metrics_file
 
 
@@ -32,3 +33,24 @@ def test_update_keeps_other_keys_and_writes_strict_json(tmp_path: Path) -> None:
     assert merged["val/N1/ADE/all"] == 1.0 and merged["seed"] == 1
     assert json.loads(path.read_text()) == {"val/N1/ADE/all": 1.0, "test/N1/ADE/all": None, "seed": 1}
     assert not (tmp_path / "run" / "metrics.json.tmp").exists()
+
+
+def test_run_clock_counts_this_runs_wall_and_cpu_time_only(monkeypatch) -> None:
+    """A clock made after 100 CPU s and 1,000 wall s of earlier jobs counts only what follows."""
+    clock_now = {"wall": 1000.0, "cpu": 100.0}
+    monkeypatch.setattr(run_record.time, "monotonic", lambda: clock_now["wall"])
+    monkeypatch.setattr(run_record.RunClock, "cpu_seconds", staticmethod(lambda: clock_now["cpu"]))
+    clock = run_record.RunClock()
+    clock_now.update(wall=1090.04, cpu=145.26)
+    record = clock.record()
+    assert record["cost/wall_s"] == 90.0 and record["cost/cpu_s"] == 45.3
+    assert record["cost/peak_rss_mb"] > 10  # this test process holds at least the interpreter and torch
+
+
+def test_run_clock_sees_real_cpu_work() -> None:
+    clock = run_record.RunClock()
+    total = 0
+    while clock.record()["cost/cpu_s"] < 0.2:  # busy work until the process has spent 0.2 s of CPU
+        total += sum(range(10_000))
+    record = clock.record()
+    assert record["cost/cpu_s"] >= 0.2 and record["cost/wall_s"] >= 0.1

@@ -137,3 +137,22 @@ def test_parallel_jobs_through_joblib_fail_and_resume_the_same_way(tmp_path: Pat
     resumed = run_app(tmp_path, *parallel, "hydra.sweeper.resume=true")
     assert resumed.returncode == 0, resumed.stderr
     assert sorted(launched(tmp_path)) == ["1", "2", "2", "3"]
+
+
+def test_status_sums_the_cost_the_finished_jobs_record(tmp_path: Path, capsys) -> None:
+    """Two finished jobs recording 30 + 60 min wall and 20 + 40 min CPU, one older run without cost
+    keys (not counted), one pending job."""
+    from loki_exp.sweep import JobRecord, write_status
+    records = [JobRecord(index=i, dir=f"job{i}", overrides=[f"x={i}"]) for i in range(4)]
+    write_status(tmp_path, records)
+    payload = {"experiment": "e", "model": "m", "data": "synth", "seed": 1, "protocol": "per_agent",
+               "config": {"test": False}}
+    for i, cost in enumerate(({"cost/wall_s": 1800.0, "cost/cpu_s": 1200.0}, {"cost/wall_s": 3600.0, "cost/cpu_s": 2400.0},
+                              {})):
+        (tmp_path / f"job{i}").mkdir()
+        (tmp_path / f"job{i}" / "metrics.json").write_text(json.dumps({**payload, **cost}))
+    assert sweep_main(["status", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "complete  #0   job0  30.0 min wall, 20.0 min CPU" in out
+    assert "3 of 4 jobs complete" in out
+    assert "cost of the 2 complete jobs that record it: 1.50 h wall (one after the other), 1.00 h CPU" in out

@@ -24,7 +24,7 @@ from rich.table import Table
 from loki_exp.data.batch import SceneBatch
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
-from loki_exp.run_record import write_run_record
+from loki_exp.run_record import RunClock, write_run_record
 from loki_exp.viz import plot_scene
 
 log = logging.getLogger(__name__)
@@ -37,17 +37,20 @@ class MetricsJsonWriter(Callback):
     ``val/...`` keys come from the last validation epoch of the fit, ``test/...`` from the test of
     the best checkpoint; counts are the ``<stage>/N<k>/count/<group>`` keys (scored targets per
     category) and ``<stage>/N<k>/intent_count/<type>`` (scored frames). ``identity`` is set by
-    :func:`loki_exp.pipeline.build_run` from the run's config.
+    :func:`loki_exp.pipeline.build_run` from the run's config. The run's cost (``cost/...``, see
+    :class:`~loki_exp.run_record.RunClock`) is counted from this callback's creation, i.e. from the
+    start of the run's setup.
     """
 
     def __init__(self, path: str) -> None:
         self.path = Path(path)
         self.identity: dict[str, Any] = {}
+        self.clock = RunClock()
 
     def write(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         """The record of :func:`~loki_exp.run_record.metrics_record`, merged into the file."""
         if trainer.is_global_zero:
-            write_run_record(self.path, self.identity, pl_module.results, trainer)
+            write_run_record(self.path, self.identity, pl_module.results, trainer, self.clock.record())
             log.info("wrote %s", self.path)
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:

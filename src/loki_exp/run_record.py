@@ -5,7 +5,9 @@ Training (:class:`~loki_exp.callbacks.MetricsJsonWriter`) and ``loki_exp.evaluat
 the file's layout has one owner. Keys (see docs/running.md): the identity of
 :func:`loki_exp.pipeline.run_identity`; every flat metric key of each stage's results; and, when
 a best checkpoint is known, ``best_checkpoint`` (relative to the run folder) and
-``best/<monitored metric>``.
+``best/<monitored metric>``; for a training run, its cost so far (:class:`RunClock`: ``cost/wall_s``,
+``cost/cpu_s``, ``cost/peak_rss_mb``), so that a sweep's cost is the sum over its runs' files however
+many launches (resumes) it took.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import resource
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -42,6 +46,26 @@ def checkpoint_info(trainer: L.Trainer, run_dir: Path) -> CheckpointInfo | None:
         path = str(best)
     score = None if callback.best_model_score is None else float(callback.best_model_score)
     return CheckpointInfo(path=path, monitor=callback.monitor, score=score)
+
+
+class RunClock:
+    """Wall and CPU seconds (this process and its finished children: data workers) since it was made,
+    and the process's peak resident memory so far (a sweep's jobs share one process, so this is a
+    peak over the jobs run until then)."""
+
+    def __init__(self) -> None:
+        self.wall_start, self.cpu_start = time.monotonic(), self.cpu_seconds()
+
+    @staticmethod
+    def cpu_seconds() -> float:
+        usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        return sum(u.ru_utime + u.ru_stime for u in usage)
+
+    def record(self) -> dict[str, float]:
+        peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kilobytes on Linux
+        return {"cost/wall_s": round(time.monotonic() - self.wall_start, 1),
+                "cost/cpu_s": round(self.cpu_seconds() - self.cpu_start, 1),
+                "cost/peak_rss_mb": round(peak_kb / 1024.0, 1)}
 
 
 def metrics_record(identity: Mapping[str, Any], results: Mapping[str, Mapping[str, Any]],

@@ -11,7 +11,9 @@ every file of ``sweeps/``) uses this module to
   cells of jobs that failed or never ran as missing, instead of averaging fewer seeds silently;
 * end the sweep with :class:`SweepFailed` naming every failed job, after all the others ran.
 
-``python -m loki_exp.sweep status SWEEP_DIR`` prints each job's state as found on disk now. This module
+``python -m loki_exp.sweep status SWEEP_DIR`` prints each job's state as found on disk now and, from
+the finished jobs' ``cost/...`` keys (runs older than those keys have none), their wall and CPU time
+and the totals: the sweep's measured cost, however many launches it took. This module
 is imported when Hydra scans its plugins, so it must stay light (no torch, no pandas).
 """
 
@@ -71,6 +73,15 @@ def metrics_state(path: Path) -> tuple[bool, str]:
         return False, f"unreadable metrics.json ({err})"
     reason = incomplete_reason(payload)
     return reason is None, reason or "complete"
+
+
+def job_cost(path: Path) -> tuple[float, float] | None:
+    """(wall s, CPU s) a finished job's metrics.json records; None for a run without ``cost/`` keys."""
+    try:
+        payload = json.loads(path.read_text())
+        return float(payload["cost/wall_s"]), float(payload["cost/cpu_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def metrics_complete(job_dir: Path) -> bool:
@@ -150,10 +161,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {path} not found (not a sweep folder of the resumable sweeper)", file=sys.stderr)
         return 2
     states = current_states(args.sweep_dir, read_status(path))
+    costs = []
     for record, state, detail in states:
-        print(f"{state:9s} #{record.index:<3d} {record.dir}" + (f"  ({detail})" if state != COMPLETE else ""))
+        cost = job_cost(args.sweep_dir / record.dir / METRICS_FILE) if state == COMPLETE else None
+        costs += [cost] if cost else []
+        spent = f"  {cost[0] / 60:.1f} min wall, {cost[1] / 60:.1f} min CPU" if cost else ""
+        print(f"{state:9s} #{record.index:<3d} {record.dir}" + (f"  ({detail})" if state != COMPLETE else spent))
     done = sum(state == COMPLETE for _, state, _ in states)
     print(f"{done} of {len(states)} jobs complete")
+    if costs:
+        wall, cpu = (sum(c[i] for c in costs) / 3600 for i in (0, 1))
+        print(f"cost of the {len(costs)} complete jobs that record it: {wall:.2f} h wall (one after the other), "
+              f"{cpu:.2f} h CPU")
     return 0 if done == len(states) else 1
 
 
