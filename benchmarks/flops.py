@@ -174,7 +174,8 @@ def main() -> None:
     parser.add_argument("--peak-size", type=int, default=512)
     parser.add_argument("--scale", nargs="*", type=int, default=[10, 20, 50, 100, 200],
                         help="agent counts of the LOKI scale curve (none: skip)")
-    parser.add_argument("--profile", action="store_true", help="torch.profiler top-8 ops of LOKI predict and train step")
+    parser.add_argument("--profile", action="store_true", help="torch.profiler top ops of LOKI predict and train step")
+    parser.add_argument("--profile-rows", type=int, default=8, help="ops listed per profile")
     args = parser.parse_args()
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} default threads; batch {args.batch_size} scenes x "
@@ -256,8 +257,8 @@ def main() -> None:
             fn(), fn()
             with profile(activities=[ProfilerActivity.CPU]) as prof:
                 fn()
-            print(f"\n== torch.profiler, LOKI {label}, {args.threads[0]} thread(s), top 8 by self CPU time")
-            print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=8))
+            print(f"\n== torch.profiler, LOKI {label}, {args.threads[0]} thread(s), top {args.profile_rows} by self CPU time")
+            print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=args.profile_rows))
 
 
 if __name__ == "__main__":

@@ -31,6 +31,10 @@ schedule: paper
 # models' tensors are small, so a second thread adds more synchronisation than it saves on this
 # project's 2-core machine, and sweeps run two jobs side by side (launcher=joblib).
 threads: 1
+# glibc's allocator keeps freed blocks up to this many MB for reuse instead of unmapping them (null:
+# glibc's defaults). Saves most of a run's page faults and system time; numbers unchanged
+# (loki_exp.runtime).
+allocator_cache_mb: 1024
 train: true
 test: true
 ckpt_path: null  # resume: a checkpoint path, or "last" to continue this run folder's last.ckpt

@@ -22,6 +22,7 @@ from lightning.pytorch.callbacks import Callback
 from lightning.pytorch.loggers import Logger
 from omegaconf import DictConfig, OmegaConf
 
+from loki_exp import runtime
 from loki_exp.callbacks import MetricsJsonWriter
 from loki_exp.data.datamodule import SceneDataModule
 from loki_exp.models.base import ForecastModel
@@ -253,8 +254,7 @@ def train(cfg: DictConfig) -> float | None:
     what Hydra sweepers minimise.
     """
     check_run_settings(cfg)
-    if cfg.get("threads"):
-        torch.set_num_threads(int(cfg.threads))
+    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg)
     trainer = run.trainer

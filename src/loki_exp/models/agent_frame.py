@@ -54,8 +54,10 @@ class AgentFrame:
         return _rotate(vec, self._broadcast(vec, self.cos), -self._broadcast(vec, self.sin))
 
     def to_local_at(self, vec: Tensor, index: Tensor) -> Tensor:
-        """World metres [E, 2] into the axes and units of agent ``index`` [E] each (the receiver's)."""
-        return _rotate(vec, self.cos[index], -self.sin[index]) / self.scale[index, None]
+        """World metres [E, ..., 2] into the axes and units of agent ``index`` [E] each (the receiver's)."""
+        shape = (-1,) + (1,) * (vec.dim() - 2)
+        cos, sin, scale = (t[index].reshape(shape) for t in (self.cos, self.sin, self.scale))
+        return _rotate(vec, cos, -sin) / scale[..., None]
 
     def rotate_to_world(self, vec: Tensor) -> Tensor:
         """Agent-axis vectors [A, ..., 2] -> world axes (no translation)."""

@@ -23,7 +23,9 @@ def mlp(
     ``sizes`` lists the input width then every layer's output width (at least two entries). The
     last Linear has no activation unless ``final_activation`` (the tables end on a bare Linear).
     ``dropout`` > 0 puts a ``Dropout(dropout)`` after every hidden activation (a regulariser the
-    tables do not list; off by default, so the stack is exactly the table's).
+    tables do not list; off by default, so the stack is exactly the table's). A ReLU works in place:
+    the Linear output it overwrites is needed by nothing else (a Linear's backward reads its input),
+    so each hidden layer allocates one tensor instead of two, with the same numbers.
     """
     sizes = [int(s) for s in sizes]
     if len(sizes) < 2 or any(s <= 0 for s in sizes):
@@ -35,7 +37,7 @@ def mlp(
         layers.append(nn.Linear(width_in, width_out))
         hidden = i < len(sizes) - 2
         if hidden or final_activation:
-            layers.append(activation())
+            layers.append(activation(inplace=True) if activation is nn.ReLU else activation())
         if hidden and dropout:
             layers.append(nn.Dropout(dropout))
     return nn.Sequential(*layers)

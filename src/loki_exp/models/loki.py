@@ -342,10 +342,9 @@ class SceneGraphDecoder(nn.Module):
     def edge_features(self, pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
         """MLP(Δp, v_j, v_i, v_j − v_i) from world metres, every vector in the receiver's frame and units."""
         send, recv = edges
-        local = lambda vec: frame.to_local_at(vec, recv)
         v_j, v_i = vel[send], vel[recv]
-        raw = torch.cat([local(pos[send] - pos[recv]), local(v_j), local(v_i), local(v_j - v_i)], dim=-1)
-        return self.edge_attr(raw)
+        vectors = torch.stack([pos[send] - pos[recv], v_j, v_i, v_j - v_i], dim=1)  # [E, 4, 2]
+        return self.edge_attr(frame.to_local_at(vectors, recv).flatten(1))
 
     # ---------------------------------------------------------------------------- intentions
     def intention_logits(self, h: Tensor, is_vehicle: Tensor, last_action: Tensor) -> tuple[Tensor, Tensor]:
