@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 from pathlib import Path
 
 import pytest
 
 from loki_exp.data import cache as cache_module
-from loki_exp.data.cache import cache_path, cached, code_version
+from loki_exp.data.cache import cache_path, cached, code_version, file_fingerprints
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.loki import LokiSource
 from loki_exp.data.windows import WindowConfig
@@ -147,3 +148,21 @@ def test_a_symlinked_entry_is_not_followed_but_replaced(tmp_path: Path, caplog: 
     assert "is a symlink; not followed" in caplog.text
     assert not (cache_dir / "slot.pkl").is_symlink()  # replaced by a real entry of the cache folder
     assert cached({"k": 1}, Builder("unused"), outside, name="slot") == "planted"  # the other file untouched
+
+
+def test_file_fingerprints_change_with_any_file_and_not_with_the_spelling_of_a_path(tmp_path: Path) -> None:
+    folder = tmp_path / "scenario_000"
+    folder.mkdir()
+    files = [folder / f"label3d_{i:04d}.txt" for i in (0, 2)]
+    for f in files:
+        f.write_text("x")
+    first = file_fingerprints(files)
+    assert first["files"] == 2 and len(first["sha256"]) == 64
+    (tmp_path / "link").symlink_to(folder)  # the same files through a symlinked folder
+    assert file_fingerprints([tmp_path / "link" / f.name for f in files]) == first
+    assert file_fingerprints(files[:1]) != first  # a file fewer
+    files[1].write_text("xy")  # rewritten, another size
+    assert file_fingerprints(files) != first
+    files[1].write_text("x")
+    os.utime(files[1], ns=(1, 1))  # same size, another mtime
+    assert file_fingerprints(files) != first

@@ -14,6 +14,7 @@ from loki_exp.data.loki_format import (
     LABEL3D_HEADER,
     Box3D,
     Object2D,
+    box_problem,
     frame_file_name,
     parse_frame_suffix,
     parse_label2d,
@@ -183,3 +184,20 @@ def test_writers_refuse_what_parsers_reject(tmp_path: Path) -> None:
         write_odom(tmp_path / "o.txt", math.nan, 0, 0, 0, 0, 0)
     with pytest.raises(ValueError, match="appears twice"):
         write_label3d(tmp_path / "x.txt", [CAR, CAR])
+
+
+@pytest.mark.parametrize("field,value,found", [
+    ("pos_y", float("nan"), "pos_y = nan"),
+    ("pos_z", float("inf"), "pos_z = inf"),
+    ("dim_z", float("nan"), "dim_z = nan"),
+    ("yaw", float("-inf"), "yaw = -inf"),
+    ("pos_y", 2e6, "pos_y = 2000000.0 outside the physical range"),
+    ("dim_y", 0.0, "dim_y = 0.0 (box size"),
+])
+def test_box_problem_names_the_first_bad_number_past_the_fast_check(field, value, found) -> None:
+    """A single bad value among valid ones (not only in the first field checked) is found and named."""
+    assert box_problem(CAR) is None
+    box = dataclasses.replace(CAR, **{field: value})
+    problem = box_problem(box)
+    assert problem is not None and problem[0].startswith(found)
+

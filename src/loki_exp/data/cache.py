@@ -47,13 +47,20 @@ def code_version() -> str:
     return digest.hexdigest()
 
 
-def file_fingerprints(paths: Iterable[Path]) -> list[list[Any]]:
-    """[path, size, mtime_ns] per file: cheap, and any rewrite of a source file changes it."""
-    out = []
-    for path in paths:
-        stat = Path(path).stat()
-        out.append([str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns])
-    return out
+def file_fingerprints(paths: Iterable[Path]) -> dict[str, Any]:
+    """The number of files and one SHA-256 over each file's (path, size, mtime_ns): cheap, and any
+    rewrite, addition or removal of a source file changes it. Each folder is resolved once (not
+    each file: 122,011 ``resolve`` calls took most of a warm load at LOKI's scale), and one digest
+    instead of a list keeps the entry's key, and the header it is stored in, small."""
+    digest, folders, count = hashlib.sha256(), {}, 0
+    for path in map(Path, paths):
+        folder = folders.get(path.parent)
+        if folder is None:
+            folder = folders[path.parent] = str(path.parent.resolve())
+        stat = os.stat(path)
+        digest.update(f"{folder}/{path.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n".encode())
+        count += 1
+    return {"files": count, "sha256": digest.hexdigest()}
 
 
 def cache_key(key_parts: dict[str, Any]) -> str:

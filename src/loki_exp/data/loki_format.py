@@ -63,6 +63,14 @@ MAX_BOX_SIZE_M = 50.0
 
 _FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INT_RE = re.compile(r"[+-]?\d+")
+# Fast paths of the row parser (the release's spelling; anything else takes the full checks, which
+# give the same value or the same error): a lane column of canonical flags, a track id's forbidden
+# characters (``\s`` is exactly ``str.isspace``), the flags' allowed set.
+_FLAG_ALTERNATIVES = "|".join(re.escape(str(v)) for v in LANE_FLAG_VALUES)
+_LANE_FLAGS_RE = re.compile(rf"(?:{_FLAG_ALTERNATIVES})(?:\.(?:{_FLAG_ALTERNATIVES})){{{NUM_LANE_FLAGS - 1}}}")
+_LANE_FLAG_OF = {str(v): v for v in LANE_FLAG_VALUES}
+_LANE_FLAG_SET = frozenset(LANE_FLAG_VALUES)
+_BAD_TRACK_ID_RE = re.compile(r'[\s,"]')
 
 
 # ------------------------------------------------------------------------------------ records
@@ -167,6 +175,10 @@ def format_lane_flags(flags: Iterable[int]) -> str:
 
 
 def _parse_float(text: str, path: Path, line: int | None, what: str) -> float:
+    if _FLOAT_RE.fullmatch(text):
+        value = float(text)
+        if math.isfinite(value):
+            return value
     if text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
         raise DataFormatError(path, line, f"{what} {text!r} is not finite", f"a finite float for {what}")
     if not _FLOAT_RE.fullmatch(text):
@@ -178,6 +190,8 @@ def _parse_float(text: str, path: Path, line: int | None, what: str) -> float:
 
 
 def _parse_lane_flags(text: str, path: Path, line: int | None) -> tuple[int, ...]:
+    if _LANE_FLAGS_RE.fullmatch(text):
+        return tuple(_LANE_FLAG_OF[p] for p in text.split("."))
     parts = text.split(".")
     expected = f"{NUM_LANE_FLAGS} flags from {LANE_FLAG_VALUES} joined by '.' (e.g. 1.0.0.0.0.0)"
     if len(parts) != NUM_LANE_FLAGS or not all(_INT_RE.fullmatch(p) for p in parts):
@@ -193,18 +207,22 @@ def box_problem(box: Box3D) -> tuple[str, str] | None:
     """(what is wrong, what was expected) for a box no LOKI file may hold, or None when valid."""
     if box.label not in LABEL3D_CLASSES:
         return f"unknown class {box.label!r}", f"one of {LABEL3D_CLASSES}"
-    if not box.track_id or any(c.isspace() or c in ',"' for c in box.track_id):
+    if not box.track_id or _BAD_TRACK_ID_RE.search(box.track_id):
         return f"track_id {box.track_id!r}", "a non-empty id without spaces, commas or quotes"
     if box.stationary not in STATIONARY_VALUES:
         return f"stationary value {box.stationary!r}", f"one of {STATIONARY_VALUES}"
-    for name in ("pos_x", "pos_y", "pos_z", "dim_x", "dim_y", "dim_z", "yaw"):
+    geometry_ok = (math.isfinite(box.yaw) and abs(box.pos_x) <= MAX_COORDINATE_M
+                   and abs(box.pos_y) <= MAX_COORDINATE_M and abs(box.pos_z) <= MAX_COORDINATE_M
+                   and 0 < box.dim_x <= MAX_BOX_SIZE_M and 0 < box.dim_y <= MAX_BOX_SIZE_M
+                   and 0 < box.dim_z <= MAX_BOX_SIZE_M)  # NaN fails every comparison
+    for name in () if geometry_ok else ("pos_x", "pos_y", "pos_z", "dim_x", "dim_y", "dim_z", "yaw"):
         if not math.isfinite(getattr(box, name)):
             return f"{name} = {getattr(box, name)!r}", f"a finite float for {name}"
-    for name in ("pos_x", "pos_y", "pos_z"):
+    for name in () if geometry_ok else ("pos_x", "pos_y", "pos_z"):
         problem = coordinate_problem(name, getattr(box, name), MAX_COORDINATE_M)
         if problem is not None:
             return problem
-    for name in ("dim_x", "dim_y", "dim_z"):
+    for name in () if geometry_ok else ("dim_x", "dim_y", "dim_z"):
         value = getattr(box, name)
         if not 0 < value <= MAX_BOX_SIZE_M:
             return (f"{name} = {value!r} (box size {box.dim_x}, {box.dim_y}, {box.dim_z}) outside the physical range",
@@ -215,7 +233,7 @@ def box_problem(box: Box3D) -> tuple[str, str] | None:
         return f"unknown intended_actions {box.intended_actions!r}", f"one of {PEDESTRIAN_ACTION_VALUES}"
     if not box.potential_destination or "," in box.potential_destination:
         return f"potential_destination {box.potential_destination!r}", "None or a destination id"
-    if len(box.lane_flags) != NUM_LANE_FLAGS or any(f not in LANE_FLAG_VALUES for f in box.lane_flags):
+    if len(box.lane_flags) != NUM_LANE_FLAGS or not _LANE_FLAG_SET.issuperset(box.lane_flags):
         return f"lane flags {box.lane_flags!r}", f"{NUM_LANE_FLAGS} flags from {LANE_FLAG_VALUES}"
     return None
 
@@ -285,7 +303,7 @@ def parse_label3d(path: str | Path) -> list[tuple[int, Box3D]]:
 def _parse_label3d_row(text: str, path: Path, line: int) -> Box3D:
     if not text.strip():
         raise DataFormatError(path, line, "an empty line", f"{NUM_LABEL3D_FIELDS} comma-separated fields")
-    fields_ = next(csv.reader([text]))
+    fields_ = text.split(",") if '"' not in text else next(csv.reader([text]))  # csv only for quoting
     if len(fields_) != NUM_LABEL3D_FIELDS:
         raise DataFormatError(path, line, f"{len(fields_)} fields", f"{NUM_LABEL3D_FIELDS} comma-separated fields")
     f = [v.strip() for v in fields_]

@@ -6,7 +6,9 @@ page. Every check raises :class:`~loki_exp.data.errors.DataFormatError` naming t
 
 from __future__ import annotations
 
+import fnmatch
 import logging
+import os
 import re
 from pathlib import Path
 
@@ -42,10 +44,13 @@ def scenario_frame_files(scenario_dir: Path) -> dict[int, dict[str, Path]]:
     silently break the 8 s windows).
     """
     files: dict[str, dict[int, Path]] = {kind: {} for kind in FILE_PATTERNS}
+    listings: dict[str, list[str]] = {}  # each folder listed once, for every kind
     for kind, pattern in FILE_PATTERNS.items():
         for sub in SUBFOLDERS[kind]:
             folder = scenario_dir / sub if sub else scenario_dir
-            for path in sorted(folder.glob(pattern)) if folder.is_dir() else ():
+            if sub not in listings:
+                listings[sub] = sorted(os.listdir(folder)) if folder.is_dir() else []
+            for path in (folder / name for name in fnmatch.filter(listings[sub], pattern)):
                 suffix = parse_frame_suffix(path, kind)
                 if suffix in files[kind]:
                     raise DataFormatError(path, None, f"a second {kind} file for frame {suffix:04d} "
