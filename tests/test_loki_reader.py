@@ -289,3 +289,21 @@ def test_data_config_builds_the_loki_data_module(root: Path, tmp_path: Path) -> 
     assert isinstance(module.source, LokiSource) and module.source.root == root
     assert module.source.windows == WindowConfig(**OmegaConf.to_container(cfg.data.windows))
     assert len(module.source.load("test")) + len(module.source.load("val")) + len(module.source.load("train")) == 8
+
+
+def test_two_reading_processes_give_the_same_tables(root: Path) -> None:
+    one, two = load_scenes(root, jobs=1), load_scenes(root, jobs=2)
+    for name in ("tracks", "frames", "road_points", "destinations", "attributes_2d", "traffic_lights",
+                 "traffic_signs", "destination_refs"):
+        a, b = getattr(one, name), getattr(two, name)
+        assert a.equals(b) and list(a.dtypes) == list(b.dtypes), name
+    assert len(one.tracks) == 280  # the hand count of standard_root
+
+
+def test_a_bad_file_read_by_a_worker_process_is_named(tmp_path: Path) -> None:
+    standard_root(tmp_path)
+    path = tmp_path / "scenario_001" / "odom_0004.txt"
+    path.write_text("1,2,3\n")
+    with pytest.raises(DataFormatError) as info:
+        load_scenes(tmp_path, jobs=2)
+    assert info.value.path == path and "6 comma-separated floats" in str(info.value)

@@ -8,6 +8,7 @@ source:
   windows: ${data.windows}
   cache_dir: ${paths.cache_dir}
   split_file: ${data.split_file}
+  read_jobs: 2  # processes reading the scenarios on a cache miss (the same samples for any value)
 root: ???  # folder of scenario_NNN sub-folders (required)
 split_file: null  # optional JSON {"train": [...], "val": [...], "test": [...]}; else a seeded scenario split
 windows:

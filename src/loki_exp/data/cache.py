@@ -63,6 +63,29 @@ def file_fingerprints(paths: Iterable[Path]) -> dict[str, Any]:
     return {"files": count, "sha256": digest.hexdigest()}
 
 
+def tree_fingerprint(folders: Iterable[Path]) -> dict[str, Any]:
+    """:func:`file_fingerprints` of every file under ``folders`` (recursively, in sorted order), from
+    directory listings: at LOKI's scale (122,011 files) this is what a warm load costs, so no
+    ``Path`` per file. It covers whatever a reader of those folders could read."""
+    digest, count = hashlib.sha256(), 0
+    pending = [os.path.realpath(folder) for folder in folders]
+    while pending:
+        folder = pending.pop(0)
+        with os.scandir(folder) as listing:
+            entries = sorted(listing, key=lambda e: e.name)
+        lines, subfolders = [], []
+        for entry in entries:
+            if entry.is_dir():
+                subfolders.append(os.path.realpath(entry.path))
+            else:
+                stat = entry.stat()
+                lines.append(f"{folder}/{entry.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n")
+        digest.update("".join(lines).encode())
+        count += len(lines)
+        pending[:0] = subfolders  # depth first, in name order
+    return {"files": count, "sha256": digest.hexdigest()}
+
+
 def cache_key(key_parts: dict[str, Any]) -> str:
     """Canonical JSON of the key parts plus the code version (what the stored entry must equal)."""
     return json.dumps({"parts": key_parts, "code_version": code_version()}, sort_keys=True, default=str)

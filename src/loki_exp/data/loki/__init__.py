@@ -10,11 +10,11 @@ reads as before.
 """
 
 from loki_exp.data.loki.geometry import boxes_to_world, rotation_zyx
-from loki_exp.data.loki.layout import SCENARIO_RE, scenario_dirs, scenario_frame_files, source_files
+from loki_exp.data.loki.layout import SCENARIO_RE, scenario_dirs, scenario_frame_files
 from loki_exp.data.loki.reader import LokiTables, load_scenes, load_tracks
 from loki_exp.data.loki.source import SPLITS, LokiSource, read_split_file
 
 __all__ = [
     "SCENARIO_RE", "SPLITS", "LokiSource", "LokiTables", "boxes_to_world", "load_scenes", "load_tracks",
-    "read_split_file", "rotation_zyx", "scenario_dirs", "scenario_frame_files", "source_files",
+    "read_split_file", "rotation_zyx", "scenario_dirs", "scenario_frame_files",
 ]

@@ -76,7 +76,3 @@ def scenario_frame_files(scenario_dir: Path) -> dict[int, dict[str, Path]]:
                                   "suffixes stepping by 2 with no gap")
     return {s: {kind: files[kind][s] for kind in FILE_PATTERNS} for s in suffixes}
 
-
-def source_files(root: str | Path) -> list[Path]:
-    """Every per-frame file the reader would parse (for cache keys); validates the layout."""
-    return [p for d in scenario_dirs(root) for frame in scenario_frame_files(d).values() for p in frame.values()]

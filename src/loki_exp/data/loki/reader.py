@@ -7,6 +7,9 @@ DESIGN.md plus scenario side tables, with poses in the odometry ("world") frame 
 
 from __future__ import annotations
 
+import concurrent.futures
+import multiprocessing
+
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -184,11 +187,30 @@ def _rows_frame(rows: list[dict[str, Any]], columns: Iterable[str]) -> pd.DataFr
     return pd.DataFrame(rows, columns=list(columns))
 
 
-def load_scenes(root: str | Path) -> LokiTables:
-    """Read every scenario under ``root`` into world-frame tables; bad input raises DataFormatError."""
-    readers = [_ScenarioReader(d) for d in scenario_dirs(root)]
-    for reader in readers:
-        reader.read()
+def _read_scenario(scenario_dir: Path) -> _ScenarioReader:
+    """One scenario's rows (a worker's task: what the tables are built from, nothing else)."""
+    reader = _ScenarioReader(scenario_dir)
+    reader.read()
+    reader.class_of = {}  # the per-track class check is done; not worth sending back
+    return reader
+
+
+def read_scenarios(dirs: list[Path], jobs: int = 1) -> list[_ScenarioReader]:
+    """Every scenario's rows, in ``dirs`` order, read by ``jobs`` processes (scenarios are
+    independent, so the tables are the same for any ``jobs``); the first bad file raises."""
+    if jobs <= 1 or len(dirs) <= 1:
+        return [_read_scenario(d) for d in dirs]
+    # fork (Linux): the workers parse text in Python only, and a script that reads data needs no
+    # ``if __name__ == "__main__"`` guard, as with spawn (which re-imports the caller's script).
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    with concurrent.futures.ProcessPoolExecutor(min(jobs, len(dirs)), mp_context=context) as pool:
+        return list(pool.map(_read_scenario, dirs, chunksize=max(1, len(dirs) // (8 * jobs))))
+
+
+def load_scenes(root: str | Path, jobs: int = 1) -> LokiTables:
+    """Read every scenario under ``root`` into world-frame tables (``jobs`` processes reading
+    scenarios in parallel); bad input raises DataFormatError."""
+    readers = read_scenarios(scenario_dirs(root), jobs)
     totals = {k: sum(r.counts[k] for r in readers) for k in readers[0].counts}
     log.info("%s: %d scenarios, %d frames, %d agent boxes", root, len(readers),
              sum(len(r.frame_rows) for r in readers), sum(len(r.agent_rows) for r in readers))

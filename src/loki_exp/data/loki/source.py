@@ -15,10 +15,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from loki_exp.data.batch import SceneSample
-from loki_exp.data.cache import cached, file_fingerprints
+from loki_exp.data.cache import cached, file_fingerprints, tree_fingerprint
 from loki_exp.data.errors import DataFormatError, read_utf8
-from loki_exp.data.loki.layout import source_files
+from loki_exp.data.loki.layout import scenario_dirs
 from loki_exp.data.loki.reader import load_scenes
+from loki_exp.data.packed import pack, unpack
 from loki_exp.data.schema import SPLITS
 from loki_exp.data.windows import WindowConfig, build_samples, split_scenarios
 
@@ -77,8 +78,10 @@ class LokiSource:
         windows: WindowConfig | Mapping[str, Any],
         cache_dir: str | Path | None,
         split_file: str | Path | None = None,
+        read_jobs: int = 2,
     ) -> None:
         self.root = Path(root)
+        self.read_jobs = read_jobs  # processes reading scenarios on a cache miss (same samples for any value)
         self.windows = windows if isinstance(windows, WindowConfig) else WindowConfig.from_mapping(windows)
         self.cache_dir = None if cache_dir is None else Path(cache_dir)
         self.split_file = None if split_file is None else Path(split_file)
@@ -95,19 +98,21 @@ class LokiSource:
         if self.cache_dir is None:
             return self._build()
         root = self.root.resolve()
-        extra = [self.split_file] if self.split_file is not None else []
         key = {
             "source": "loki",
             "root": str(root),
-            "files": file_fingerprints(source_files(self.root) + extra),
+            "files": tree_fingerprint(scenario_dirs(self.root)),
+            "split_file_fingerprint": file_fingerprints([self.split_file] if self.split_file is not None else []),
             "windows": asdict(self.windows),
             "split_file": None if self.split_file is None else str(self.split_file.resolve()),
         }
         name = f"loki-{root.name}-{hashlib.sha256(str(root).encode()).hexdigest()[:8]}"
-        return cached(key, self._build, self.cache_dir, name=name)
+        packed = cached(key, lambda: {split: pack(samples) for split, samples in self._build().items()},
+                        self.cache_dir, name=name)
+        return {split: unpack(columns) for split, columns in packed.items()}
 
     def _build(self) -> dict[str, list[SceneSample]]:
-        tables = load_scenes(self.root)
+        tables = load_scenes(self.root, self.read_jobs)
         names = sorted(tables.frames["scenario"].unique())
         if self.split_file is not None:
             splits = read_split_file(self.split_file, names)

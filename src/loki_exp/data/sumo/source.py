@@ -98,11 +98,11 @@ class SynthSource:
     """SampleSource of the SUMO-generated LOKI-format benchmark (``conf/data/synth.yaml``)."""
 
     def __init__(self, preset: str, seed: int, cache_dir: str | Path | None,
-                 windows: WindowConfig | Mapping[str, Any], jobs: int = 1) -> None:
+                 windows: WindowConfig | Mapping[str, Any], jobs: int = 1, read_jobs: int = 2) -> None:
         if cache_dir is None:
             raise ValueError("SynthSource needs a cache_dir to generate its preset into (paths.cache_dir)")
         self.preset, self.seed, self.cache_dir, self.jobs = preset, seed, Path(cache_dir), jobs
-        self.windows = windows
+        self.windows, self.read_jobs = windows, read_jobs
         self._source: LokiSource | None = None
 
     @property
@@ -117,7 +117,7 @@ class SynthSource:
             get_preset(self.preset)
             with preset_lock(self.preset, self.seed, self.cache_dir):
                 root = _ensure_generated_locked(self.preset, self.seed, self.cache_dir, self.jobs)
-                source = LokiSource(root, self.windows, self.cache_dir)
+                source = LokiSource(root, self.windows, self.cache_dir, read_jobs=self.read_jobs)
                 source.load(split)  # every split is read (or built) at once, inside the lock
             self._source = source
         return self._source.load(split)
