@@ -49,6 +49,7 @@ sys.path.insert(0, str(ROOT / "tests"))  # the shared scene maker of the tests
 
 from scenes import make_scene  # noqa: E402
 
+from loki_exp import runtime  # noqa: E402
 from loki_exp.data.batch import collate_scenes  # noqa: E402
 
 MODELS = ("ours_ic_sg", "sgan", "stgcnn", "pecnet", "evolvegraph")
@@ -59,6 +60,8 @@ def build(experiment: str):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=[f"+experiment={experiment}"])
     torch.manual_seed(0)
+    if cfg.get("allocator_cache_mb"):  # the allocator a run uses (loki_exp.runtime)
+        runtime.keep_freed_memory(int(cfg.allocator_cache_mb))
     return instantiate(cfg.model), cfg
 
 
