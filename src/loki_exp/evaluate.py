@@ -30,6 +30,7 @@ from hydra.core.utils import setup_globals
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
+from loki_exp import runtime
 from loki_exp.callbacks import summary_table
 from loki_exp.cli import run_command
 from loki_exp.pipeline import build_run, check_checkpoint
@@ -108,6 +109,7 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
     cfg = apply_overrides(load_run_config(run_dir), overrides)
     checkpoint = find_checkpoint(run_dir, which)
     out = out or default_output(run_dir, stage, overrides)
+    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))  # as the run itself was set up
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False, with_metrics_writer=False)
     check_checkpoint(checkpoint, run.system, cfg, f"the config of {run_dir}")  # before any data is scored
