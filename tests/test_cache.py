@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from loki_exp.data import cache as cache_module
-from loki_exp.data.cache import cache_path, cached, code_version, file_fingerprints
+from loki_exp.data.cache import cache_path, cached, code_version, file_fingerprints, tree_fingerprint
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.loki import LokiSource
 from loki_exp.data.windows import WindowConfig
@@ -166,3 +166,21 @@ def test_file_fingerprints_change_with_any_file_and_not_with_the_spelling_of_a_p
     files[1].write_text("x")
     os.utime(files[1], ns=(1, 1))  # same size, another mtime
     assert file_fingerprints(files) != first
+
+
+def test_tree_fingerprint_sees_files_in_sub_folders_and_ignores_the_listing_order(tmp_path: Path) -> None:
+    scenario = tmp_path / "scenario_000"
+    (scenario / "label").mkdir(parents=True)
+    for name in ("odom_0000.txt", "label/label3d_0000.txt", "label/label2d_0000.json"):
+        (scenario / name).write_text("x")
+    first = tree_fingerprint([scenario])
+    assert first["files"] == 3
+    assert tree_fingerprint([tmp_path / "." / "scenario_000"]) == first  # another spelling of the folder
+    (scenario / "label" / "label3d_0000.txt").write_text("xy")  # a file two levels down rewritten
+    assert tree_fingerprint([scenario]) != first
+    (scenario / "label" / "label3d_0000.txt").write_text("x")
+    os.utime(scenario / "label" / "label3d_0000.txt", ns=(5, 5))
+    changed = tree_fingerprint([scenario])
+    assert changed != first
+    (scenario / "label" / "label3d_0002.txt").write_text("x")  # a file added
+    assert tree_fingerprint([scenario])["files"] == 4
