@@ -107,11 +107,13 @@ def relative_gain(before: pd.Series, after: pd.Series) -> pd.Series:
 
 
 def paper_gain(n: int, before: str, after: str, category: str) -> float:
+    """:func:`relative_gain` of the paper's Table 2 (``n`` = 1) or 3 (``n`` = 20) ADE."""
     table = PUBLISHED_LOKI[n]
     return 100.0 * (table[before][category][0] - table[after][category][0]) / table[before][category][0]
 
 
 def ade_key(stage: str, n: int, category: str) -> str:
+    """ADE for one sample, minADE for several (the run's own best-of-N protocol)."""
     return metric_key(stage, n, "ADE" if n == 1 else "minADE", category)
 
 
