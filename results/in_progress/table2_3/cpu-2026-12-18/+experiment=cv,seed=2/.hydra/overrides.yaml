@@ -1,0 +1,2 @@
+- +experiment=cv
+- seed=2

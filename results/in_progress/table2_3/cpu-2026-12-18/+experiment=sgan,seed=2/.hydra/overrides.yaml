@@ -1,0 +1,2 @@
+- +experiment=sgan
+- seed=2

@@ -1,0 +1,2 @@
+- +experiment=stgcnn
+- seed=1
