@@ -7,6 +7,7 @@ source:
   cache_dir: ${paths.cache_dir}  # generated once into ${paths.cache_dir}/synth/<preset>-seed<seed>/
   windows: ${data.windows}
   jobs: 1  # networks simulated in parallel on first use (same bytes for any value)
+  read_jobs: 2  # processes reading the generated scenarios on a cache miss (the same samples for any value)
 windows:
   obs_len: 15  # 3 s at 5 Hz
   pred_len: 25  # 5 s
