@@ -47,6 +47,11 @@ def code_version() -> str:
     return digest.hexdigest()
 
 
+def _fingerprint_line(folder: str, name: str, stat: os.stat_result) -> str:
+    """What a file contributes to a fingerprint: resolved path, size, mtime."""
+    return f"{folder}/{name}\0{stat.st_size}\0{stat.st_mtime_ns}\n"
+
+
 def file_fingerprints(paths: Iterable[Path]) -> dict[str, Any]:
     """The number of files and one SHA-256 over each file's (path, size, mtime_ns): cheap, and any
     rewrite, addition or removal of a source file changes it. Each folder is resolved once (not
@@ -57,8 +62,7 @@ def file_fingerprints(paths: Iterable[Path]) -> dict[str, Any]:
         folder = folders.get(path.parent)
         if folder is None:
             folder = folders[path.parent] = str(path.parent.resolve())
-        stat = os.stat(path)
-        digest.update(f"{folder}/{path.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n".encode())
+        digest.update(_fingerprint_line(folder, path.name, os.stat(path)).encode())
         count += 1
     return {"files": count, "sha256": digest.hexdigest()}
 
@@ -78,8 +82,7 @@ def tree_fingerprint(folders: Iterable[Path]) -> dict[str, Any]:
             if entry.is_dir():
                 subfolders.append(os.path.realpath(entry.path))
             else:
-                stat = entry.stat()
-                lines.append(f"{folder}/{entry.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n")
+                lines.append(_fingerprint_line(folder, entry.name, entry.stat()))
         digest.update("".join(lines).encode())
         count += len(lines)
         pending[:0] = subfolders  # depth first, in name order
