@@ -18,3 +18,5 @@ g_steps: 1
 clip_g: 1.5  # clipped inside the manual step (Lightning's gradient_clip_val must be off)
 clip_d: 0.0
 faithful: false  # true: ReLU on every MLP's last layer, variety loss on displacements summed over windows, label smoothing
+vehicle_scale: 1.0  # metres per model unit of vehicles' displacements (G, D and the variety loss)
+pedestrian_scale: 1.0  # and of pedestrians' (beyond the paper, which has pedestrians only)

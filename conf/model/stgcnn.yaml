@@ -10,3 +10,5 @@ kernel_t: 3
 graph: velocity_laplacian  # the official code's graph; position_adjacency = the paper's text
 faithful: false  # true: the official code's view-reshapes, skipped TXP layer, pdf clamp
 norm_per_window: false  # true: BatchNorm statistics of each window, as the original's one-window passes
+vehicle_scale: 1.0  # metres per model unit of vehicles' displacements (in and out; the NLL is in units)
+pedestrian_scale: 1.0  # and of pedestrians' (beyond the paper, which has pedestrians only)

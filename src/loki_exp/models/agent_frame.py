@@ -14,6 +14,14 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from loki_exp.data import schema
+
+
+def type_units(agent_type: Tensor, vehicle_scale: float, pedestrian_scale: float, dtype: torch.dtype) -> Tensor:
+    """[A] metres per model unit of each agent, by its type: a pedestrian moves ~8x less than a
+    car per frame, so in shared units its inputs and errors hardly count (issue 9)."""
+    return torch.where(agent_type == schema.VEHICLE, vehicle_scale, pedestrian_scale).to(dtype)
+
 
 @dataclass
 class AgentFrame:

@@ -85,8 +85,10 @@ from torch import Tensor, nn
 from torch_geometric.utils import scatter, softmax
 
 from loki_exp.data.batch import Forecast, SceneBatch
+from loki_exp.models.agent_frame import type_units
 from loki_exp.models.agent_graph import disjoint_copies
 from loki_exp.models.base import ForecastModel
+from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.layers import mlp, rows
 
 LOG_SIGMA_RANGE = (-3.0, 3.0)  # σ between 0.05 and 20 input_scale units
@@ -147,6 +149,9 @@ class EvolveGraph(ForecastModel):
         kl_weight: float = 0.1,
         best_mode_weight: float = 1.0,
         input_scale: float = 1.0,
+        pedestrian_input_scale: float | None = None,
+        cv_k_vehicle: int = 1,
+        cv_k_pedestrian: int = 1,
         dynamic: bool = True,
         static_steps: int = 0,
         num_agent_types: int = 2,
@@ -162,6 +167,8 @@ class EvolveGraph(ForecastModel):
         self.gumbel_tau, self.hard_train, self.kl_weight = gumbel_tau, hard_train, kl_weight
         self.best_mode_weight = best_mode_weight
         self.input_scale, self.dynamic, self.static_steps = input_scale, dynamic, static_steps
+        self.pedestrian_input_scale = input_scale if pedestrian_input_scale is None else pedestrian_input_scale
+        self.base_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian)
         prior = torch.full((edge_types,), (1.0 - no_edge_prior) / (edge_types - 1))
         prior[0] = no_edge_prior
         self.register_buffer("log_prior", prior.log())
@@ -180,11 +187,21 @@ class EvolveGraph(ForecastModel):
         self.scale_head = nn.Linear(hidden, 2)  # log σ, on the detached state (see the loss)
 
     # -------------------------------------------------------------------------- encoding
+    def _units(self, agent_type: Tensor) -> Tensor:
+        """[A, 1] metres per model unit of each agent: its type's input scale."""
+        dtype = self.head.weight.dtype
+        return type_units(agent_type, self.input_scale, self.pedestrian_input_scale, dtype)[:, None]
+
+    def _base_displacement(self, batch: SceneBatch) -> Tensor:
+        """[A, 2] metres per frame the rollout starts from: the constant-velocity reference's."""
+        return self.base_velocity.velocity(batch) * batch.dt
+
     def _encode_history(self, batch: SceneBatch) -> Tensor:
         """Observation GRU state [A, H]; invalid frames keep the previous state."""
         pos = batch.obs_pos
-        rel = (pos - pos[:, -1:]) / self.input_scale
-        disp = batch.obs_vel * batch.dt / self.input_scale
+        unit = self._units(batch.agent_type)[:, None]
+        rel = (pos - pos[:, -1:]) / unit
+        disp = batch.obs_vel * batch.dt / unit
         state = pos.new_zeros(batch.num_agents, self.history_gru.hidden_size)
         for t in range(batch.t_obs):
             updated = self.history_gru(torch.cat([rel[:, t], disp[:, t]], dim=-1), state)
@@ -195,11 +212,12 @@ class EvolveGraph(ForecastModel):
         """Self attributes v_i: the embedded history joined with the agent type."""
         return self.self_attribute(torch.cat([history, self.type_embedding(agent_type)], dim=-1))
 
-    def _relative(self, pos: Tensor, disp: Tensor, edges: Tensor) -> Tensor:
-        """r_ij: sender minus receiver position and displacement, scaled [E, 4]."""
+    def _relative(self, pos: Tensor, disp: Tensor, edges: Tensor, unit: Tensor) -> Tensor:
+        """r_ij: sender minus receiver position and displacement [E, 4], in the receiver's units
+        (``unit`` [N, 1] of the nodes)."""
         sender, receiver = edges
         relative = [rows(pos, sender) - rows(pos, receiver), rows(disp, sender) - rows(disp, receiver)]
-        return torch.cat(relative, dim=-1) / self.input_scale
+        return torch.cat(relative, dim=-1) / rows(unit, receiver)
 
     def _edge_kl(self, logits: Tensor) -> Tensor:
         """KL(q(z_ij) ‖ p(z)) summed over types, averaged over edges (0 without edges)."""
@@ -214,7 +232,8 @@ class EvolveGraph(ForecastModel):
         [E, H], node states v² [A, H], mode log-weights log π [A, M])."""
         edges = batch.edge_index_aa
         history = self._encode_history(batch)
-        relative = self._relative(batch.last_obs_pos, batch.obs_vel[:, -1] * batch.dt, edges)
+        unit = self._units(batch.agent_type)
+        relative = self._relative(batch.last_obs_pos, self._base_displacement(batch), edges, unit)
         logits, edge_state, v2 = self.interaction(self._nodes(history, batch.agent_type), relative, edges, None)
         return history, logits, edge_state, v2, self.mode_logits(v2).log_softmax(-1)
 
@@ -231,10 +250,11 @@ class EvolveGraph(ForecastModel):
         kls = [self._edge_kl(logits)]
         edges = disjoint_copies(batch.edge_index_aa, copies, num_agents)
         agent_type = batch.agent_type.repeat(copies)
+        unit = self._units(agent_type)
         history, node_state = history.repeat(copies, 1), node_state.repeat(copies, 1)
         logits, edge_state = logits.repeat(copies, 1), edge_state.repeat(copies, 1)
         anchor = batch.last_obs_pos.repeat(copies, 1)
-        last_disp = (batch.obs_vel[:, -1] * batch.dt).repeat(copies, 1)
+        last_disp = self._base_displacement(batch).repeat(copies, 1)
         pos, disp = anchor, last_disp
         z = gumbel_edge_sample(logits, self.gumbel_tau, hard, noise=sample_graph)
         code = self.mode_code(mode.flatten())
@@ -245,29 +265,30 @@ class EvolveGraph(ForecastModel):
         for t in range(self.pred_len):
             if dynamic and t > 0 and t % self.reencode_every == 0:  # §3.3: re-encode every τ steps
                 logits, edge_state, _ = self.interaction(
-                    self._nodes(history, agent_type), self._relative(pos, disp, edges), edges, edge_state
+                    self._nodes(history, agent_type), self._relative(pos, disp, edges, unit), edges, edge_state
                 )
                 kls.append(self._edge_kl(logits))
                 z = gumbel_edge_sample(logits, self.gumbel_tau, hard, noise=sample_graph)
-            node_state, step = self._decode_step(node_state, pos, disp, anchor, code, z, edges)
-            disp = last_disp + step[:, :2] * self.input_scale
+            node_state, step = self._decode_step(node_state, pos, disp, anchor, code, z, edges, unit)
+            disp = last_disp + step[:, :2] * unit
             pos = pos + disp
-            history = self.history_gru(torch.cat([pos - anchor, disp], dim=-1) / self.input_scale, history)
+            history = self.history_gru(torch.cat([pos - anchor, disp], dim=-1) / unit, history)
             means.append(pos)
             log_sigmas.append(step[:, 2:].clamp(*LOG_SIGMA_RANGE))
         shape = (copies, num_agents, self.pred_len, 2)
         return torch.stack(means, 1).view(shape), torch.stack(log_sigmas, 1).view(shape), torch.stack(kls).mean()
 
     def _decode_step(
-        self, state: Tensor, pos: Tensor, disp: Tensor, anchor: Tensor, code: Tensor, z: Tensor, edges: Tensor
+        self, state: Tensor, pos: Tensor, disp: Tensor, anchor: Tensor, code: Tensor, z: Tensor, edges: Tensor,
+        unit: Tensor,
     ) -> tuple[Tensor, Tensor]:
-        """Edge-type-specific messages, GRU node update, head: (state, [Δ offset, log σ] scaled)."""
+        """Edge-type-specific messages, GRU node update, head: (state, [Δ offset, log σ] in ``unit``)."""
         sender, receiver = edges
-        pair = torch.cat([rows(state, receiver), rows(state, sender), self._relative(pos, disp, edges)], dim=-1)
+        pair = torch.cat([rows(state, receiver), rows(state, sender), self._relative(pos, disp, edges, unit)], dim=-1)
         per_type = torch.stack([f(pair) for f in self.messages], dim=1)  # [E, L-1, H]
         message = (z[:, 1:, None] * per_type).sum(1)
         incoming = scatter(message, receiver, 0, state.shape[0], reduce="mean")
-        inputs = torch.cat([disp / self.input_scale, (pos - anchor) / self.input_scale, incoming, code], dim=-1)
+        inputs = torch.cat([disp / unit, (pos - anchor) / unit, incoming, code], dim=-1)
         state = self.node_gru(inputs, state)
         return state, torch.cat([self.head(state), self.scale_head(state.detach())], dim=-1)
 
@@ -286,8 +307,9 @@ class EvolveGraph(ForecastModel):
         if not bool(scored.any()):
             zero = kl.new_zeros(())
             return {"best_mode_ade": zero, "mode_ce": zero, "nll": zero, "kl": kl, "total": self.kl_weight * kl}
-        target = batch.fut_pos[scored] / self.input_scale
-        mu, ls = mean[:, scored] / self.input_scale, log_sigma[:, scored]
+        unit = self._units(batch.agent_type[scored])
+        target = batch.fut_pos[scored] / unit[:, None]
+        mu, ls = mean[:, scored] / unit[:, None], log_sigma[:, scored]
         valid = batch.fut_valid[scored].to(mu.dtype)  # [A', T]
         steps = valid.sum(-1).clamp(min=1)
         ade = ((target - mu).norm(dim=-1) * valid).sum(-1) / steps  # [M, A'] per copy

@@ -185,7 +185,7 @@ from torch_geometric.nn import TransformerConv
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
-from loki_exp.models.agent_frame import AgentFrame
+from loki_exp.models.agent_frame import AgentFrame, type_units
 from loki_exp.models.agent_graph import scene_pairs
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
@@ -611,8 +611,7 @@ class LokiModel(ForecastModel):
     def frames(self, batch: SceneBatch) -> tuple[AgentFrame, Tensor]:
         """Each agent's frame and its constant-velocity displacement per frame in it (model units)."""
         velocity = self.constant_velocity.velocity(batch)  # [A, 2] world m/s
-        scale = torch.where(batch.agent_type == schema.VEHICLE, self.vehicle_scale, self.pedestrian_scale)
-        scale = scale.to(velocity.dtype)
+        scale = type_units(batch.agent_type, self.vehicle_scale, self.pedestrian_scale, velocity.dtype)
         if self.agent_frame:
             frame = AgentFrame.from_motion(batch.last_obs_pos, velocity, batch.last_heading, self.frame_min_speed, scale)
         else:

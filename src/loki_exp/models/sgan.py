@@ -41,6 +41,7 @@ from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import mlp, rows
 from loki_exp.data.kinematics import masked_displacements
+from loki_exp.models.agent_frame import type_units
 from loki_exp.models.agent_graph import scene_pairs
 
 NOISE_MIX = ("global", "ped")
@@ -148,6 +149,8 @@ class SocialGAN(ForecastModel):
         clip_g: float = 1.5,
         clip_d: float = 0.0,
         faithful: bool = False,
+        vehicle_scale: float = 1.0,
+        pedestrian_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if noise_mix not in NOISE_MIX:
@@ -159,6 +162,7 @@ class SocialGAN(ForecastModel):
         self.noise_mix, self.best_k, self.l2_weight = noise_mix, best_k, l2_weight
         self.d_steps, self.g_steps, self.clip_g, self.clip_d = d_steps, g_steps, clip_g, clip_d
         self.faithful = faithful
+        self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.register_buffer("batches_seen", torch.zeros((), dtype=torch.long))  # D/G phase survives resume
         for module in self.modules():  # the original's init_weights: Kaiming-normal Linear weights
             if isinstance(module, nn.Linear):
@@ -171,21 +175,29 @@ class SocialGAN(ForecastModel):
         z = batch.obs_pos.new_zeros(shape) if zero else torch.randn(shape, device=batch.obs_pos.device)
         return z[:, batch.scene] if self.noise_mix == "global" else z
 
+    def units(self, batch: SceneBatch) -> Tensor:
+        """[A, 1, 1] metres per model unit of each agent (its type's scale): the displacements G
+        and D read and write, and the variety loss, are in these units (pooling stays in metres)."""
+        return type_units(batch.agent_type, self.vehicle_scale, self.pedestrian_scale, batch.obs_pos.dtype)[:, None, None]
+
+    def _observed(self, batch: SceneBatch) -> Tensor:
+        """Observed displacements [A, T_obs, 2] in model units."""
+        return masked_displacements(batch.obs_pos, batch.obs_valid)[0] / self.units(batch)
+
     def _generate(self, batch: SceneBatch, noise: Tensor) -> Tensor:
-        obs_disp, _ = masked_displacements(batch.obs_pos, batch.obs_valid)
-        return self.generator(obs_disp, batch.last_obs_pos, batch.scene, noise, batch.t_fut)
+        return self.generator(self._observed(batch), batch.last_obs_pos, batch.scene, noise, batch.t_fut)
 
     def _targets(self, batch: SceneBatch) -> tuple[Tensor, Tensor, Tensor]:
-        """(observed displacements, future displacements, future mask of trained agents)."""
-        obs_disp, _ = masked_displacements(batch.obs_pos, batch.obs_valid)
+        """(observed displacements, future displacements (model units), future mask of trained agents)."""
         always = torch.ones_like(batch.fut_valid[:, 0])
         fut_disp, fut_disp_valid = masked_displacements(batch.fut_pos, batch.fut_valid, batch.last_obs_pos, always)
-        return obs_disp, fut_disp, fut_disp_valid & batch.fut_valid & batch.has_loss[:, None]
+        mask = fut_disp_valid & batch.fut_valid & batch.has_loss[:, None]
+        return self._observed(batch), fut_disp / self.units(batch), mask
 
     @torch.no_grad()
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
         """K samples of z; N = 1 uses z = 0, the mode of the noise prior."""
-        disp = self._generate(batch, self._noise(batch, num_samples, zero=num_samples == 1))
+        disp = self._generate(batch, self._noise(batch, num_samples, zero=num_samples == 1)) * self.units(batch)
         return Forecast(traj=batch.last_obs_pos[None, :, None] + torch.cumsum(disp, dim=2))
 
     # ------------------------------------------------------------------------------ losses
@@ -194,7 +206,8 @@ class SocialGAN(ForecastModel):
         if self.faithful:
             pred, target = pred_disp, fut_disp
         else:  # the paper's loss on positions (offsets from the last observed position)
-            pred, target = torch.cumsum(pred_disp, dim=2), batch.fut_pos - batch.last_obs_pos[:, None]
+            pred = torch.cumsum(pred_disp, dim=2)
+            target = (batch.fut_pos - batch.last_obs_pos[:, None]) / self.units(batch)
             mask = batch.fut_valid & batch.has_loss[:, None]
         weight = mask.to(pred.dtype)
         err = (((pred - target[None]) ** 2).sum(-1) * weight).sum(-1)  # [K, A]

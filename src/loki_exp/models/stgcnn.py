@@ -46,6 +46,7 @@ from loki_exp.data.batch import Forecast, SceneBatch
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import rows
 from loki_exp.data.kinematics import masked_displacements
+from loki_exp.models.agent_frame import type_units
 from loki_exp.models.agent_graph import scene_pairs
 
 GRAPHS = ("velocity_laplacian", "position_adjacency")
@@ -176,12 +177,15 @@ class SocialSTGCNN(ForecastModel):
         graph: str = "velocity_laplacian",
         faithful: bool = False,
         norm_per_window: bool = False,
+        vehicle_scale: float = 1.0,
+        pedestrian_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if graph not in GRAPHS:
             raise ValueError(f"unknown Social-STGCNN graph {graph!r}; expected one of {GRAPHS}")
         self.obs_len, self.pred_len, self.hidden = obs_len, pred_len, hidden
         self.graph, self.faithful = graph, faithful
+        self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.st_gcns = nn.ModuleList(
             [STGCNBlock(2 if k == 0 else hidden, hidden, kernel_t, norm_per_window=norm_per_window)
              for k in range(n_stgcnn)]
@@ -199,14 +203,18 @@ class SocialSTGCNN(ForecastModel):
                 f"{batch.t_obs} / {batch.t_fut}; set model.obs_len and model.pred_len from the data config"
             )
 
+    def units(self, batch: SceneBatch) -> Tensor:
+        """[A, 1, 1] metres per model unit of each agent (its type's scale): displacements in and out."""
+        return type_units(batch.agent_type, self.vehicle_scale, self.pedestrian_scale, batch.obs_pos.dtype)[:, None, None]
+
     def forward(self, batch: SceneBatch) -> Tensor:
-        """[A, T_fut, 5] raw Gaussian parameters of every agent's future displacements."""
+        """[A, T_fut, 5] raw Gaussian parameters of every agent's future displacements, in its units."""
         self._check_lengths(batch)
         disp, disp_valid = masked_displacements(batch.obs_pos, batch.obs_valid)
         pos = torch.where(batch.obs_valid[..., None], batch.obs_pos, torch.zeros_like(batch.obs_pos))
         graph = window_graph(disp, pos, disp_valid if self.graph == "velocity_laplacian" else batch.obs_valid,
                              batch.scene, self.graph)
-        x = disp.transpose(1, 2)  # [A, 2, T_obs]
+        x = (disp / self.units(batch)).transpose(1, 2)  # [A, 2, T_obs]
         for block in self.st_gcns:
             x = block(x, graph, batch.scene)
         num_agents = x.shape[0]
@@ -225,7 +233,7 @@ class SocialSTGCNN(ForecastModel):
             batch.fut_pos, batch.fut_valid, batch.last_obs_pos, torch.ones_like(batch.fut_valid[:, 0])
         )
         mask = (target_valid & batch.has_loss[:, None]).to(params.dtype)
-        nll = bivariate_nll(params, target, clamp_pdf=self.faithful) * mask
+        nll = bivariate_nll(params, target / self.units(batch), clamp_pdf=self.faithful) * mask
         per_scene = torch.zeros(batch.num_scenes, dtype=params.dtype).index_add(0, batch.scene, nll.sum(1))
         count = torch.zeros(batch.num_scenes, dtype=params.dtype).index_add(0, batch.scene, mask.sum(1))
         scored = count > 0
@@ -245,7 +253,7 @@ class SocialSTGCNN(ForecastModel):
             dx = sx * eps[..., 0]
             dy = sy * (rho * eps[..., 0] + torch.sqrt(1 - rho**2) * eps[..., 1])
             disp = mu[None] + torch.stack([dx, dy], dim=-1)
-        return Forecast(traj=batch.last_obs_pos[None, :, None] + torch.cumsum(disp, dim=2))
+        return Forecast(traj=batch.last_obs_pos[None, :, None] + torch.cumsum(disp * self.units(batch), dim=2))
 
 
 def bivariate_nll(params: Tensor, target: Tensor, clamp_pdf: bool = False) -> Tensor:
