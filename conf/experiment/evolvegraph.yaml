@@ -9,8 +9,12 @@
 # then never trained. Half of the steps now train the static graph, the other half the dynamic one
 # (the paper's double-stage training). Result (bl_evolvegraph_e8, 17 min 36 s wall): val N = 20
 # 0.662 / 1.804 m, N = 1 1.011 / 3.542 m (pedestrian / vehicle): vehicles beat constant velocity
-# (3.265 m), pedestrians (0.493 m) do not; still under-trained (the best-mode ADE falls every epoch
+# (3.265 m), pedestrians (0.493 m) did not; still under-trained (the best-mode ADE falls every epoch
 # and is lower on validation than on training).
+# Pedestrians' own unit (1.25 m, a quarter of the vehicles' 5 m, as LOKI's per-type units) and the
+# rollout started from the constant-velocity reference's displacement (mean of the last 5 for
+# pedestrians, the last one for vehicles: model=cv's k) instead of the last one: val N = 20
+# 0.377 / 1.876 m, N = 1 0.504 / 3.282 m (docs/baselines_synth.md).
 defaults:
   - override /model: evolvegraph
 
@@ -19,6 +23,8 @@ epochs: 8
 val_every: 8  # N = 1 and N = 20 validation once, at the end
 model:
   static_steps: 140  # half of 8 epochs x 35 steps
+  pedestrian_input_scale: 1.25  # m per model unit for pedestrians (vehicles: input_scale 5 m)
+  cv_k_pedestrian: 5  # the rollout starts from the mean of their last 5 observed displacements
 system:
   lr: 1.0e-3
   protocol: per_agent

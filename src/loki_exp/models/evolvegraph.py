@@ -9,7 +9,8 @@ numbers below are our reading of the paper's layout, not quotations.
 
 Observation graph (§3.1, "observation graph"): one node per agent; its *self attribute* is the
 embedded history, a GRU over the observed frames of [position − last observed position,
-displacement] (scaled by ``input_scale`` metres; invalid frames leave the state untouched), joined
+displacement] (in model units: ``input_scale`` metres, ``pedestrian_input_scale`` for pedestrians, who
+move ~8x less per frame; invalid frames leave the state untouched), joined
 with an embedding of the agent type (vehicle / pedestrian: the paper's heterogeneous agents). The
 paper's context attributes from images or maps are not used: no dataset here has them.
 
@@ -38,9 +39,11 @@ Decoder (§3.2, "decoding"): node states d_i start from v²_i; at every future s
                                                                    type 0 sends nothing)
     d_i = GRU_node([Δ_i(t), p_i(t) − p_i(T_obs), m_i, c_m], d_i),  (μ, log σ) = head(d_i)
 
-predicting the displacement as an offset from the last observed one (Δ_i(t+1) = Δ_i(T_obs) + μ; the
-head starts at zero, so an untrained decoder extrapolates constant velocity; integrating a change
-of displacement instead made early errors grow quadratically over LOKI's 25 steps) and the log σ of the position; the rollout feeds back its own
+predicting the displacement as an offset from the constant-velocity one (Δ_i(t+1) = Δ̄_i + μ, Δ̄_i the
+mean of the last ``cv_k_vehicle`` / ``cv_k_pedestrian`` observed displacements, as ``model=cv``; the
+head starts at zero, so an untrained decoder is that reference; integrating a change of
+displacement instead made early errors grow quadratically over LOKI's 25 steps; a pedestrian's last
+displacement alone is mostly label noise: docs/baselines_synth.md) and the log σ of the position; the rollout feeds back its own
 mean (no teacher forcing). The
 mean over incoming edges (not NRI's sum) keeps crowded scenes (UNIV, LOKI) on the same scale.
 
