@@ -26,6 +26,11 @@ consuming its own batch, through :meth:`SocialGAN.manual_training_step`.
 the variety loss on displacements instead of positions and **summed** over the windows of a batch
 (it scales with the batch size), and real-label smoothing U(0.7, 1.2) (the fake label stays 0).
 Not reproduced: the 'global' discriminator and the Social-LSTM grid pooling ('spool').
+
+Beyond the paper (pedestrians only): ``vehicle_scale`` / ``pedestrian_scale`` are the metres per
+model unit of each agent type's displacements, which G and D read and write and the variety loss
+compares (pooling stays in metres); 1 / 1 is the paper. On LOKI-format data a pedestrian unit of
+0.25 m traded vehicles for pedestrians and is left off (docs/baselines_synth.md).
 """
 
 from __future__ import annotations

@@ -32,6 +32,12 @@ skips its last residual layer (it exists but is never called), and the pdf clamp
 NLL. ``norm_per_window=True`` reproduces the BatchNorm of the original's one-window forward passes
 on a batch (:class:`WindowBatchNorm`: statistics of each window, running statistics updated window
 after window). Not reproduced: the zero loss of every 128th window of that loop.
+
+Beyond the paper (pedestrians only): ``vehicle_scale`` / ``pedestrian_scale`` are the metres per
+model unit of each agent type's displacements, in and out (the NLL in units differs from the one in
+metres by a constant per agent); the graph weights stay in metres. 1 / 1 is the paper; on
+LOKI-format data a pedestrian unit of 0.25 m traded vehicles for pedestrians and is left off
+(docs/baselines_synth.md).
 """
 
 from __future__ import annotations
