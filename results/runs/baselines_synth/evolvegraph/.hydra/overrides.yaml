@@ -1,2 +1,2 @@
 - +experiment=evolvegraph
-- experiment_name=bl_evolvegraph_e8
+- experiment_name=bl_evolvegraph_units
