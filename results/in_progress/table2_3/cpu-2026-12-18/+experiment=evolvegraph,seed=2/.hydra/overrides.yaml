@@ -1,2 +1,0 @@
-- +experiment=evolvegraph
-- seed=2

@@ -1,0 +1,2 @@
+- +experiment=ours_ic
+- seed=2

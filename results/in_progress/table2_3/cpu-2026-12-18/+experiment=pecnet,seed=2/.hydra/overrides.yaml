@@ -1,0 +1,2 @@
+- +experiment=pecnet
+- seed=2
