@@ -27,10 +27,12 @@ val_every: 1
 # schedule changes) from `schedules.<schedule>`: `paper` = the published schedule, `cpu` = what one
 # core of a 2-core machine allows in under an hour per split (docs/baselines_ethucy.md).
 schedule: paper
-# torch intra-op threads of a run (null: torch's default, one per core). One is the default: the
-# models' tensors are small, so a second thread adds more synchronisation than it saves on this
-# project's 2-core machine, and sweeps run two jobs side by side (launcher=joblib).
-threads: 1
+# torch intra-op threads of a run: auto = the usable cores shared among the launcher's side-by-side
+# jobs, less those other processes keep busy (1-minute load average); OMP_NUM_THREADS set in the
+# environment wins; a number forces it; null leaves torch's default (one per core). Two threads train
+# LOKI 1.37 x faster than one on an idle 2-core machine, several times slower with the other core
+# busy (loki_exp.runtime). The sweeps fix 1: they are sized for two jobs side by side.
+threads: auto
 # glibc's allocator keeps freed blocks up to this many MB for reuse instead of unmapping them (null:
 # glibc's defaults). Saves most of a run's page faults and system time; numbers unchanged
 # (loki_exp.runtime).

@@ -9,6 +9,10 @@ defaults:
   - profile_ethucy: cpu
   - override hydra/sweeper: resumable  # resume=true skips finished jobs; failures named at the end
 
+# One torch thread per job: the profiles' costs (sweeps/README.md) are for two jobs side by side on
+# two cores (launcher=joblib, or two sweeps at once), where threads=auto could not see the other.
+threads: 1
+
 hydra:
   mode: MULTIRUN
   sweep:

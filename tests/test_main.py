@@ -102,6 +102,19 @@ def test_evaluate_reproduces_the_run_test_metrics(finished_run: Path, tmp_path: 
     assert "category" in capsys.readouterr().out  # the summary table
 
 
+def test_evaluate_on_validation_reproduces_the_run_last_validation(finished_run: Path, tmp_path: Path) -> None:
+    """Validation reseeds itself (EpochSeed): the last checkpoint, saved after the run's last
+    validation, scores the same N = 4 numbers (tiny_a samples with noise 0.25) when evaluated alone."""
+    written = json.loads((finished_run / "metrics.json").read_text())
+    out = tmp_path / "val.json"
+    assert evaluate_main([str(finished_run), "--stage", "val", "--ckpt", "last", "--out", str(out)]) == 0
+    again = json.loads(out.read_text())
+    val_keys = [k for k in written if k.startswith("val/N4/") and isinstance(written[k], float)]
+    assert len(val_keys) > 10 and written["val/N4/minADE/all"] < written["val/N1/ADE/all"]
+    for key in val_keys:
+        assert again[key] == pytest.approx(written[key], rel=1e-6, nan_ok=True), key
+
+
 def test_evaluate_on_validation_with_a_changed_setting(finished_run: Path, capsys) -> None:
     """--stage val --set ...: validation scores of the same weights under a test-time setting, in
     evaluations/, and the run's own metrics.json untouched."""

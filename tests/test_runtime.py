@@ -1,4 +1,5 @@
-"""loki_exp.runtime: the allocator setting removes the page faults of repeated large allocations."""
+"""loki_exp.runtime: the allocator setting removes the page faults of repeated large allocations, and
+``threads: auto`` shares the free cores among side-by-side jobs."""
 
 from __future__ import annotations
 
@@ -38,10 +39,47 @@ def test_keeping_freed_memory_removes_the_page_faults_of_repeated_allocations() 
     assert cached < default / 3
 
 
+@pytest.mark.parametrize(("cores", "jobs", "load", "expected"), [
+    (2, 1, 0.1, 2),   # an idle 2-core machine: both cores
+    (2, 1, 1.2, 1),   # the other core busy (another training): one
+    (2, 2, 0.0, 1),   # two jobs side by side: one each
+    (16, 2, 3.0, 8),  # a big machine, two jobs, some load: half the cores each
+    (16, 1, 12.4, 4),  # ... one job with 12 cores busy: the 4 free ones
+    (4, 1, 9.0, 1),   # overloaded: still one
+])
+def test_auto_threads_shares_the_free_cores(cores: int, jobs: int, load: float, expected: int) -> None:
+    assert runtime.auto_threads(cores, jobs, load) == expected
+
+
+def test_parallel_jobs_reads_the_launcher(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(runtime, "usable_cores", lambda: 6)
+    assert runtime.parallel_jobs(None) == 1  # not under Hydra
+    assert runtime.parallel_jobs({"_target_": "hydra._internal.core_plugins.basic_launcher.BasicLauncher"}) == 1
+    assert runtime.parallel_jobs({"n_jobs": 2}) == 2
+    assert runtime.parallel_jobs({"n_jobs": -1}) == 6  # joblib: one job per core
+
+
+def test_resolve_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(runtime, "usable_cores", lambda: 8)
+    monkeypatch.setattr(runtime.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert runtime.resolve_threads("auto") == 6
+    assert runtime.resolve_threads("auto", {"n_jobs": 4}) == 2
+    assert runtime.resolve_threads(3) == 3 and runtime.resolve_threads("3") == 3
+    assert runtime.resolve_threads(None) is None
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert runtime.resolve_threads("auto") is None  # the environment's choice stands
+    assert runtime.resolve_threads(2) == 2  # a number still wins
+    for bad in ("many", 0, -1):
+        with pytest.raises(ValueError, match="expected a positive number, auto or null"):
+            runtime.resolve_threads(bad)
+
+
 def test_configure_sets_the_thread_count() -> None:
     before = runtime.torch.get_num_threads()
     try:
-        runtime.configure(1, None)
+        assert runtime.configure(1, None) == 1
         assert runtime.torch.get_num_threads() == 1
+        assert runtime.configure(2, None) == 2 == runtime.torch.get_num_threads()
     finally:
         runtime.torch.set_num_threads(before)

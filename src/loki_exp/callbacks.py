@@ -96,14 +96,17 @@ class SummaryTable(Callback):
 
 class EpochSeed(Callback):
     """Reseeds every RNG at the start of each training epoch from (seed, epoch), and at the start of
-    each test from the seed.
+    each validation and each test from the seed.
 
     Lightning restores weights, optimiser and loop state from a checkpoint but not the random
     generators; with this reseed an epoch's noise (dropout, latent samples) depends only on the seed
     and the epoch number (not on how many samples validation drew before), so a run resumed from
     an epoch-end checkpoint trains exactly like an uninterrupted one (the data order is seeded the
-    same way by the data module's sampler). The test reseed makes ``loki_exp.evaluate`` of a
-    finished run reproduce its N = 20 test numbers.
+    same way by the data module's sampler). The validation and test reseeds make a pass's N = 20
+    numbers a function of the weights alone: not of what drew random numbers before it (the
+    TensorBoard BEV plots draw samples, the CSV logger does not: before this reseed the same run's
+    validation minADE differed by logger, 1.876 against 1.867 m), every validation of a run scores
+    its checkpoints on the same draws, and ``loki_exp.evaluate`` of a finished run reproduces them.
     """
 
     def __init__(self, seed: int) -> None:
@@ -111,6 +114,9 @@ class EpochSeed(Callback):
 
     def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         seed_everything(self.seed * 1000 + trainer.current_epoch, workers=True, verbose=False)
+
+    def on_validation_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        seed_everything(self.seed, workers=True, verbose=False)
 
     def on_test_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         seed_everything(self.seed, workers=True, verbose=False)

@@ -109,15 +109,16 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
     cfg = apply_overrides(load_run_config(run_dir), overrides)
     checkpoint = find_checkpoint(run_dir, which)
     out = out or default_output(run_dir, stage, overrides)
-    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))  # as the run itself was set up
+    # As the run was set up, but as one job alone (the run's launcher may have run it side by side).
+    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False, with_metrics_writer=False)
     check_checkpoint(checkpoint, run.system, cfg, f"the config of {run_dir}")  # before any data is scored
-    if stage == "test":  # the test reseeds itself (EpochSeed); the summary table prints at its end
+    # Both stages reseed themselves (EpochSeed), as in the run; the summary table prints at a test's end.
+    if stage == "test":
         run.trainer.test(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                          weights_only=True)
     else:
-        L.seed_everything(int(cfg.seed), workers=True)  # as the test reseeds: a repeatable draw
         run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                              weights_only=True)
         Console().print(summary_table(run.system.results["val"], stage="val"))

@@ -254,7 +254,8 @@ def train(cfg: DictConfig) -> float | None:
     what Hydra sweepers minimise.
     """
     check_run_settings(cfg)
-    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))
+    launcher = HydraConfig.get().launcher if HydraConfig.initialized() else None
+    runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"), launcher)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg)
     trainer = run.trainer

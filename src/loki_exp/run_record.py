@@ -6,7 +6,7 @@ the file's layout has one owner. Keys (see docs/running.md): the identity of
 :func:`loki_exp.pipeline.run_identity`; every flat metric key of each stage's results; and, when
 a best checkpoint is known, ``best_checkpoint`` (relative to the run folder) and
 ``best/<monitored metric>``; for a training run, its cost so far (:class:`RunClock`: ``cost/wall_s``,
-``cost/cpu_s``, ``cost/peak_rss_mb``), so that a sweep's cost is the sum over its runs' files however
+``cost/cpu_s``, ``cost/peak_rss_mb``, and ``cost/threads``, the torch threads it ran on), so that a sweep's cost is the sum over its runs' files however
 many launches (resumes) it took.
 """
 
@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import lightning as L
+import torch
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,9 @@ def checkpoint_info(trainer: L.Trainer, run_dir: Path) -> CheckpointInfo | None:
 
 class RunClock:
     """Wall and CPU seconds (this process and its finished children: data workers) since it was made,
-    and the process's peak resident memory so far (a sweep's jobs share one process, so this is a
-    peak over the jobs run until then)."""
+    the process's peak resident memory so far (a sweep's jobs share one process, so this is a
+    peak over the jobs run until then), and the torch thread count (``threads: auto`` picks it at the
+    start of a run: the cost and the last bits of the numbers depend on it)."""
 
     def __init__(self) -> None:
         self.wall_start, self.cpu_start = time.monotonic(), self.cpu_seconds()
@@ -65,7 +67,8 @@ class RunClock:
         peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kilobytes on Linux
         return {"cost/wall_s": round(time.monotonic() - self.wall_start, 1),
                 "cost/cpu_s": round(self.cpu_seconds() - self.cpu_start, 1),
-                "cost/peak_rss_mb": round(peak_kb / 1024.0, 1)}
+                "cost/peak_rss_mb": round(peak_kb / 1024.0, 1),
+                "cost/threads": torch.get_num_threads()}
 
 
 def metrics_record(identity: Mapping[str, Any], results: Mapping[str, Mapping[str, Any]],

@@ -1,5 +1,15 @@
 """Process settings a run makes before it trains: torch's thread count and glibc's allocator.
 
+**Threads.** ``threads: auto`` (the default) gives torch the cores this process may run on, shared
+among the jobs a Hydra launcher runs side by side (``hydra.launcher.n_jobs``), less the cores other
+processes keep busy (the 1-minute load average, as ``make -l`` reads it); at least one. Why: on this
+project's 2-core machine a LOKI training step on two threads runs 1.37 x the one-thread speed when
+the other core is free, and several times slower than one thread when it is busy (README "Speed").
+``OMP_NUM_THREADS`` in the environment, or a number (``threads=1``), overrides the choice. The
+thread count changes the order of some floating-point sums (a fixed-seed smoke run of ``ours_ic_sg``
+on 2 threads against 1: 262 of 349 metrics.json keys bit-identical, the rest within 2.4e-7
+relative), so a run records the count it used (``cost/threads`` in metrics.json).
+
 **Allocator.** A training step allocates and frees many tensors of a few MB (edge features of the
 radius graph, the goal decoder's 1024-wide activations). glibc serves blocks above its mmap
 threshold (128 KB, raised dynamically up to 32 MB) with fresh ``mmap`` pages and gives freed heap
@@ -18,6 +28,8 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import logging
+import os
+from typing import Mapping
 
 import torch
 
@@ -44,9 +56,54 @@ def keep_freed_memory(cache_mb: int) -> bool:
     return done
 
 
-def configure(threads: int | None, allocator_cache_mb: int | None) -> None:
-    """torch intra-op threads (None: torch's default) and the allocator (see the module docstring)."""
-    if threads:
-        torch.set_num_threads(int(threads))
+def parallel_jobs(launcher: Mapping | None) -> int:
+    """How many jobs ``launcher`` (a Hydra launcher config; None outside Hydra) runs at once: its
+    ``n_jobs`` (joblib's -1 means one per core), 1 for launchers that run jobs one after another."""
+    n_jobs = int((launcher or {}).get("n_jobs") or 1)
+    return usable_cores() if n_jobs < 0 else n_jobs
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity, e.g. a container's or taskset's share)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def auto_threads(cores: int, jobs: int, load: float) -> int:
+    """Threads for one of ``jobs`` side-by-side jobs on ``cores`` cores with ``load`` of them busy."""
+    share = cores // max(1, jobs)
+    free = cores - int(round(load))
+    return max(1, min(share, free))
+
+
+def resolve_threads(threads: int | str | None, launcher: Mapping | None = None) -> int | None:
+    """The torch thread count a ``threads`` setting asks for; None to leave torch's default (the
+    setting null, or ``auto`` with ``OMP_NUM_THREADS`` set)."""
+    if threads is None:
+        return None
+    if threads == "auto":
+        if os.environ.get("OMP_NUM_THREADS"):
+            return None
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+        return auto_threads(usable_cores(), parallel_jobs(launcher), load)
+    try:
+        count = int(threads)
+    except ValueError:
+        raise ValueError(f"threads={threads!r}; expected a positive number, auto or null") from None
+    if count < 1:
+        raise ValueError(f"threads={threads!r}; expected a positive number, auto or null")
+    return count
+
+
+def configure(threads: int | str | None, allocator_cache_mb: int | None,
+              launcher: Mapping | None = None) -> int:
+    """torch intra-op threads (:func:`resolve_threads`) and the allocator (see the module docstring);
+    returns the thread count torch now uses."""
+    count = resolve_threads(threads, launcher)
+    if count is not None:
+        torch.set_num_threads(count)
+    log.info("torch threads: %d (threads=%s)", torch.get_num_threads(), threads)
     if allocator_cache_mb:
         keep_freed_memory(allocator_cache_mb)
+    return torch.get_num_threads()
