@@ -7,10 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from loki_exp.data.__main__ import main
-from loki_exp.data.stats import dataset_stats
+from loki_exp.data.loki import LokiTables
+from loki_exp.data.stats import dataset_stats, label_staleness
 
 from loki_fixtures import standard_root
 
@@ -97,3 +99,24 @@ def test_python_m_exits_non_zero_on_a_malformed_file(bad_root) -> None:
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 2
     assert f"error: {path}:2: unknown vehicle_state 'Sleeping'" in result.stderr
+
+
+def test_label_staleness_by_hand() -> None:
+    """Vehicle 1: A A B B B B on consecutive annotated frames; vehicle 2: A B C with a gap before C
+    (that pair is not compared); a pedestrian that never changes, and one unlabelled row (dropped)."""
+    rows = [("s", 2 * i, 0.2 * i, "v1", "vehicle", label) for i, label in enumerate("AABBBB")]
+    rows += [("s", 0, 0.0, "v2", "vehicle", "A"), ("s", 2, 0.2, "v2", "vehicle", "B"), ("s", 6, 0.6, "v2", "vehicle", "C")]
+    rows += [("s", 2 * i, 0.2 * i, "p1", "pedestrian", "X") for i in range(3)] + [("s", 6, 0.6, "p1", "pedestrian", None)]
+    tracks = pd.DataFrame(rows, columns=["scenario", "frame", "t", "track_id", "agent_type", "action"])
+    frames = pd.DataFrame({"scenario": "s", "frame": [2 * i for i in range(6)], "t": [0.2 * i for i in range(6)]})
+    empty = pd.DataFrame()
+    tables = LokiTables(tracks, frames, empty, empty, empty, empty, empty, empty)  # 5 Hz, frame numbers step 2
+    table = label_staleness(tables, rates_hz=(5.0, 2.5, 1.67))
+    stale = {(a, r): s for a, r, s in table[["agent type", "rate (Hz)", "stale (%)"]].itertuples(index=False)}
+    assert stale[("vehicle", 5.0)] == 0.0
+    assert stale[("vehicle", 2.5)] == pytest.approx(100 * (2 / 6) / 2, abs=1e-3)  # lag 1: 1 of 5 + 1 of 1 differ
+    # lag 1: 2 of 6; lag 2: v1 (B vs A) twice of 4, v2 none comparable (frame 6 - 4 has no row)
+    assert stale[("vehicle", 1.67)] == pytest.approx(100 * (2 / 6 + 2 / 4) / 3, abs=1e-3)
+    assert all(stale[("pedestrian", r)] == 0.0 for r in (5.0, 2.5, 1.67))
+    assert table.set_index("agent type").loc["pedestrian", "labelled frames"].tolist() == [3, 3, 3]
+    assert table["stride"].tolist() == [1, 2, 3, 1, 2, 3]

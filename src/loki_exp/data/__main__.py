@@ -1,6 +1,7 @@
 """``python -m loki_exp.data stats --root DIR``: describe a LOKI-format folder.
 
-Prints the paper's Table 1 row and its label-count table. A malformed file ends the command with
+Prints the paper's Table 1 row, its label-count table, and the staleness of action labels held
+between annotated frames at the annotation-frequency study's rates. A malformed file ends the command with
 exit status 2 and the reader's message (file, line, what was expected) on stderr.
 """
 
@@ -35,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print("Label counts")
         print(result.labels.to_string(index=False))
+        print()
+        print("Action labels held between annotated frames (share of labelled frames whose held label is stale)")
+        print(result.staleness.to_string(index=False))
     return 0
 
 
