@@ -1,0 +1,2 @@
+- +experiment=evolvegraph
+- seed=2

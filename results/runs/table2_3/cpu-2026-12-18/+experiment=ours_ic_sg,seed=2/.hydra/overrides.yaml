@@ -1,0 +1,2 @@
+- +experiment=ours_ic_sg
+- seed=2
