@@ -150,6 +150,12 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
 * ``goal_teacher_forcing`` 0.5 for vehicles only (``pedestrian_goal_teacher_forcing`` 1), with the
   N = 20 goals above: 2.481 / 0.501 m, 1.134 / 0.277 m, 68.3 / 54.7 % against the default's 2.619 /
   0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %: vehicles' trajectories better, their intentions worse.
+* Half the training windows (``+data.limit_samples=552 epochs=70``, the same number of steps; the
+  default recipe on two threads, whose own figures are 2.691 / 0.492 m, 1.262 / 0.283 m,
+  73.3 / 56.7 %): 2.841 / 0.515 m, 1.144 / 0.283 m, 77.6 / 59.8 %. About 5 % worse at N = 1, no worse
+  at N = 20: more scenarios are not what the remaining gap to the targets needs.
+* A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
+  pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
 
 Why the vehicle intentions trail persistence (validation, the model without intention dropout): ``Stopped`` is
 recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
