@@ -6,8 +6,8 @@ the file's layout has one owner. Keys (see docs/running.md): the identity of
 :func:`loki_exp.pipeline.run_identity`; every flat metric key of each stage's results; and, when
 a best checkpoint is known, ``best_checkpoint`` (relative to the run folder) and
 ``best/<monitored metric>``; for a training run, its cost so far (:class:`RunClock`: ``cost/wall_s``,
-``cost/cpu_s``, ``cost/peak_rss_mb``, and ``cost/threads``, the torch threads it ran on), so that a sweep's cost is the sum over its runs' files however
-many launches (resumes) it took.
+``cost/cpu_s``, ``cost/peak_rss_mb``, and ``cost/threads``, the torch threads it ran on), so that a
+sweep's cost is the sum over its runs' files however many launches (resumes) it took.
 """
 
 from __future__ import annotations

@@ -90,7 +90,7 @@ def resolve_threads(threads: int | str | None, launcher: Mapping | None = None) 
     try:
         count = int(threads)
     except ValueError:
-        raise ValueError(f"threads={threads!r}; expected a positive number, auto or null") from None
+        count = 0
     if count < 1:
         raise ValueError(f"threads={threads!r}; expected a positive number, auto or null")
     return count

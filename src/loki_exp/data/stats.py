@@ -104,20 +104,20 @@ def label_staleness(tables: LokiTables, rates_hz: tuple[float, ...] = ANNOTATION
     """
     seconds, numbers = frame_period(tables.frames)
     native_hz = 1.0 / (seconds * numbers)
+    strides = {rate: max(1, int(round(native_hz / rate))) for rate in rates_hz}
     tracks = tables.tracks.dropna(subset=["action"]).sort_values(["scenario", "track_id", "frame"])
     rows = []
     for agent_type, group in tracks.groupby("agent_type", sort=True):
         by_track = group.groupby(["scenario", "track_id"], sort=False)
-        for rate in rates_hz:
-            stride = max(1, int(round(native_hz / rate)))
-            changed = []
-            for lag in range(1, stride):
-                earlier = by_track[["frame", "action"]].shift(lag)
-                same_track = (group["frame"] - earlier["frame"]) == lag * numbers  # no gap in between
-                changed.append(float((group["action"] != earlier["action"])[same_track].mean())
-                               if same_track.any() else 0.0)
+        changed = [0.0]  # P(label_t != label_{t-lag}) for lag = 0, 1, ..., once for every rate
+        for lag in range(1, max(strides.values())):
+            earlier = by_track[["frame", "action"]].shift(lag)
+            same_track = (group["frame"] - earlier["frame"]) == lag * numbers  # no gap in between
+            changed.append(float((group["action"] != earlier["action"])[same_track].mean())
+                           if same_track.any() else 0.0)
+        for rate, stride in strides.items():
             rows.append({"agent type": agent_type, "rate (Hz)": rate, "stride": stride,
-                         "labelled frames": len(group), "stale (%)": round(100.0 * sum(changed) / stride, 3)})
+                         "labelled frames": len(group), "stale (%)": round(100.0 * sum(changed[:stride]) / stride, 3)})
     return pd.DataFrame(rows, columns=["agent type", "rate (Hz)", "stride", "labelled frames", "stale (%)"])
 
 
