@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import sys
@@ -120,3 +121,13 @@ def test_label_staleness_by_hand() -> None:
     assert all(stale[("pedestrian", r)] == 0.0 for r in (5.0, 2.5, 1.67))
     assert table.set_index("agent type").loc["pedestrian", "labelled frames"].tolist() == [3, 3, 3]
     assert table["stride"].tolist() == [1, 2, 3, 1, 2, 3]
+
+
+def test_label_staleness_without_comparable_frames_is_nan_not_zero() -> None:
+    """Two one-frame tracks: at 2.5 Hz no frame has a labelled frame one step before it."""
+    tracks = pd.DataFrame([("s", 0, 0.0, "v1", "vehicle", "A"), ("s", 2, 0.2, "v2", "vehicle", "B")],
+                          columns=["scenario", "frame", "t", "track_id", "agent_type", "action"])
+    frames = pd.DataFrame({"scenario": "s", "frame": [0, 2], "t": [0.0, 0.2]})
+    empty = pd.DataFrame()
+    table = label_staleness(LokiTables(tracks, frames, empty, empty, empty, empty, empty, empty), rates_hz=(5.0, 2.5))
+    assert table["stale (%)"].iloc[0] == 0.0 and math.isnan(table["stale (%)"].iloc[1])

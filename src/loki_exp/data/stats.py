@@ -100,7 +100,8 @@ def label_staleness(tables: LokiTables, rates_hz: tuple[float, ...] = ANNOTATION
 
     With one frame in s annotated, a frame d = 0 … s − 1 frames after the last annotated one (each d
     equally often) carries that frame's label: staleness = (1 / s) Σ_d P(label_t ≠ label_{t−d}) over
-    frames t whose frame t − d is in the same track with a label.
+    frames t whose frame t − d is in the same track with a label. NaN where no frame has one (tracks
+    too short for the stride): no comparison is not a 0 % staleness.
     """
     seconds, numbers = frame_period(tables.frames)
     native_hz = 1.0 / (seconds * numbers)
@@ -114,7 +115,7 @@ def label_staleness(tables: LokiTables, rates_hz: tuple[float, ...] = ANNOTATION
             earlier = by_track[["frame", "action"]].shift(lag)
             same_track = (group["frame"] - earlier["frame"]) == lag * numbers  # no gap in between
             changed.append(float((group["action"] != earlier["action"])[same_track].mean())
-                           if same_track.any() else 0.0)
+                           if same_track.any() else float("nan"))
         for rate, stride in strides.items():
             rows.append({"agent type": agent_type, "rate (Hz)": rate, "stride": stride,
                          "labelled frames": len(group), "stale (%)": round(100.0 * sum(changed[:stride]) / stride, 3)})
