@@ -113,3 +113,19 @@ def test_reparameterisation_gives_gradients_and_overfits_goals():
     assert all(p.grad is not None for p in cvae.parameters())
     reconstruction = (cvae(condition, goal).goal - goal).pow(2).sum(-1).mean().item()
     assert reconstruction < 0.05 * goal.pow(2).sum(-1).mean().item()
+
+
+def test_test_time_decoding_in_blocks_equals_one_pass_bit_for_bit():
+    """D over 3 × 700 rows runs in near-equal blocks without autograd; the goals must be the one-pass ones."""
+    torch.manual_seed(0)
+    cvae = GoalCVAE(**LOKI_SIZES).eval()
+    condition, z = torch.randn(3, 700, 64), torch.randn(3, 700, 16)
+    one_pass = cvae.decoder_latent(torch.cat([condition, z], dim=-1))
+    rows_per_call: list[int] = []
+    cvae.decoder_latent.register_forward_pre_hook(lambda _, args: rows_per_call.append(args[0][..., 0].numel()))
+    with torch.no_grad():
+        blocked = cvae.decode(condition, z)
+    assert rows_per_call == [700, 700, 700]  # 2,100 rows in blocks of at most DECODE_BLOCK_ROWS = 1024
+    assert blocked.shape == (3, 700, 2) and torch.equal(blocked, one_pass)
+    rows_per_call.clear()
+    assert torch.equal(cvae.decode(condition, z), one_pass) and rows_per_call == [2100]  # with autograd: one pass

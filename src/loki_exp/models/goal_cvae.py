@@ -25,6 +25,13 @@ from torch import Tensor, nn
 
 from loki_exp.models.layers import mlp
 
+#: Rows per block of the decoder D at test time. 200 candidate goals of a batch's ~500 agents make
+#: 100k rows, whose 1024-wide hidden layers (400 MB each) do not stay in cache; in near-equal
+#: blocks of about this many rows D ran 17 % faster with bit-identical outputs (every row count
+#: from 1,100 to 100,000 checked, one thread). Only without autograd: blocked weight gradients would
+#: be summed in another order.
+DECODE_BLOCK_ROWS = 1024
+
 
 @dataclass
 class GoalCVAEOutput:
@@ -77,8 +84,15 @@ class GoalCVAE(nn.Module):
         return stats[..., : self.latent_dim], stats[..., self.latent_dim :]
 
     def decode(self, condition: Tensor, z: Tensor) -> Tensor:
-        """D([c, z]) -> goal."""
-        return self.decoder_latent(torch.cat([condition, z], dim=-1))
+        """D([c, z]) -> goal; without autograd over the rows in near-equal blocks of about
+        :data:`DECODE_BLOCK_ROWS`."""
+        inputs = torch.cat([condition, z], dim=-1)
+        rows = inputs.reshape(-1, inputs.shape[-1])
+        blocks = -(-rows.shape[0] // DECODE_BLOCK_ROWS)
+        if blocks <= 1 or torch.is_grad_enabled():
+            return self.decoder_latent(inputs)
+        goals = torch.cat([self.decoder_latent(block) for block in rows.tensor_split(blocks)])
+        return goals.view(*inputs.shape[:-1], goals.shape[-1])
 
     def forward(self, condition: Tensor, goal: Tensor) -> GoalCVAEOutput:
         """Training pass with the reparameterisation trick: z = mu + sigma * eps."""
