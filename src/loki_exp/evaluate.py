@@ -33,7 +33,7 @@ from rich.console import Console
 from loki_exp import runtime
 from loki_exp.callbacks import summary_table
 from loki_exp.cli import run_command
-from loki_exp.pipeline import build_run, check_checkpoint
+from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint
 from loki_exp.run_record import write_run_record
 
 
@@ -75,6 +75,20 @@ def find_checkpoint(run_dir: Path, which: str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {path} not found")
     return path
+
+
+def load_trained(run_dir: Path, which: str) -> Run:
+    """The run rebuilt from its own config with the checkpoint's weights, in eval mode."""
+    cfg = load_run_config(run_dir)
+    checkpoint = find_checkpoint(run_dir, which)
+    L.seed_everything(int(cfg.seed), workers=True)
+    run = build_run(cfg, with_loggers=False)
+    check_checkpoint(checkpoint, run.system, cfg, f"the run folder {run_dir}")  # a clear error for foreign weights
+    payload = load_checkpoint(checkpoint)
+    run.system.on_load_checkpoint(payload)
+    run.system.load_state_dict(payload["state_dict"], strict=True)
+    run.system.eval()
+    return run
 
 
 STAGES = ("test", "val")

@@ -12,12 +12,10 @@ checkpoint is loaded. Scenes default to those with the most turning / lane-chang
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from pathlib import Path
 from typing import Sequence
 
-import lightning as L
 import matplotlib
 
 matplotlib.use("Agg")
@@ -31,11 +29,8 @@ from matplotlib.patches import Patch  # noqa: E402
 from loki_exp.cli import run_command  # noqa: E402
 from loki_exp.data import schema  # noqa: E402
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample  # noqa: E402
-from loki_exp.evaluate import find_checkpoint, load_run_config  # noqa: E402
-from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint  # noqa: E402
+from loki_exp.evaluate import load_trained  # noqa: E402
 from loki_exp.viz import plot_scene  # noqa: E402
-
-log = logging.getLogger(__name__)
 
 TURN, LANE_CHANGE = schema.CATEGORIES.index("turn"), schema.CATEGORIES.index("lane_change")
 VOCABULARY = {schema.VEHICLE: schema.VEHICLE_INTENTS, schema.PEDESTRIAN: schema.PEDESTRIAN_INTENTS}
@@ -94,21 +89,6 @@ def intention_strip(ax: Axes, truth: np.ndarray, predicted: np.ndarray | None, a
     shown = sorted(set(np.concatenate(rows).tolist()))
     handles = [Patch(color=colours(c), label=names[c] if c < unknown else "unknown") for c in shown]
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.55), ncol=3, fontsize=8, frameon=False)
-
-
-def load_trained(run_dir: Path, which: str) -> Run:
-    """The run rebuilt from its own config with the checkpoint's weights, in eval mode."""
-    cfg = load_run_config(run_dir)
-    checkpoint = find_checkpoint(run_dir, which)
-    L.seed_everything(int(cfg.seed), workers=True)
-    run = build_run(cfg, with_loggers=False)
-    check_checkpoint(checkpoint, run.system, cfg, f"the run folder {run_dir}")  # a clear error for foreign weights
-    payload = load_checkpoint(checkpoint)
-    run.system.on_load_checkpoint(payload)
-    run.system.load_state_dict(payload["state_dict"], strict=True)
-    run.system.eval()
-    log.info("loaded %s", checkpoint)
-    return run
 
 
 def qualitative_figure(run_dir: Path, out: Path, scenes: int = 3, num_samples: int = 20, which: str = "best",

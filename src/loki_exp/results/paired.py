@@ -1,0 +1,110 @@
+"""``python -m loki_exp.results.paired RUN_DIR``: a trained run's N = 1 ADE against the
+constant-velocity reference on the same agents, with a bootstrap confidence interval over scenarios.
+
+The targets of the main job are ratios to constant velocity, measured on a test split of a few
+scenarios (13 for preset ``small``). Its windows slide by one frame inside a scenario, so they are
+far from independent draws, and a ratio's spread across splits is set by the scenarios, not by the
+thousands of scored agents. So the unit of resampling is the scenario (the unit LOKI splits by):
+each replicate draws the split's scenarios with replacement and recomputes, per category, the ratio
+of the model's summed ADE to the reference's over the same scored agents (a paired ratio). The
+interval is the percentile interval of the replicates (``level``, 95 % by default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+import torch
+
+from loki_exp.cli import run_command
+from loki_exp.data.batch import SceneBatch, SceneSample
+from loki_exp.evaluate import load_trained
+from loki_exp.metrics import GROUPS, category_masks, sample_errors, scored_agents
+from loki_exp.models.base import ForecastModel
+from loki_exp.models.cv import ConstantVelocity
+
+
+def scenario_sums(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
+                  collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int) -> pd.DataFrame:
+    """Per (scenario, group): the summed N = 1 ADE of ``model`` and of ``reference`` over the scored
+    agents of :data:`~loki_exp.metrics.GROUPS`, and their count (columns scenario, group, model,
+    reference, agents)."""
+    parts = []
+    for start in range(0, len(samples), batch_size):
+        chunk = list(samples[start:start + batch_size])
+        batch = collate(chunk)
+        with torch.no_grad():
+            errors = [sample_errors(m.predict(batch, 1).traj, batch.fut_pos, batch.fut_valid)[0][0].numpy()
+                      for m in (model, reference)]
+        scenario = np.array([chunk[s].scenario for s in batch.scene.tolist()])
+        for group, mask in zip(GROUPS, category_masks(batch, scored_agents(batch)).numpy()):
+            parts.append(pd.DataFrame({"scenario": scenario[mask], "group": group,
+                                       "model": errors[0][mask], "reference": errors[1][mask]}))
+    frame = pd.concat(parts, ignore_index=True)
+    return (frame.groupby(["scenario", "group"], sort=True)
+            .agg(model=("model", "sum"), reference=("reference", "sum"), agents=("model", "size"))
+            .reset_index())
+
+
+def bootstrap_ratios(sums: pd.DataFrame, resamples: int = 2000, seed: int = 0, level: float = 0.95) -> pd.DataFrame:
+    """Per group: mean ADE of model and reference, their ratio, and the ``level`` percentile
+    interval of the ratio over ``resamples`` draws of the scenarios with replacement."""
+    if not 0.0 < level < 1.0 or resamples < 1:
+        raise ValueError(f"need 0 < level < 1 and resamples >= 1, got {level}, {resamples}")
+    scenarios = np.array(sorted(sums["scenario"].unique()))
+    draws = np.random.default_rng(seed).integers(0, len(scenarios), size=(resamples, len(scenarios)))
+    weight = np.stack([np.bincount(row, minlength=len(scenarios)) for row in draws])  # [B, S] multiplicities
+    rows = []
+    for group in [g for g in GROUPS if g in set(sums["group"])]:
+        table = (sums[sums["group"] == group].set_index("scenario")[["model", "reference", "agents"]]
+                 .reindex(scenarios, fill_value=0))
+        model, reference = weight @ table["model"].to_numpy(), weight @ table["reference"].to_numpy()
+        ratios = model[reference > 0] / reference[reference > 0]  # a replicate without the group is skipped
+        low, high = np.quantile(ratios, [(1 - level) / 2, (1 + level) / 2])
+        agents = int(table["agents"].sum())
+        rows.append({"group": group, "model_ade": table["model"].sum() / agents,
+                     "reference_ade": table["reference"].sum() / agents,
+                     "ratio": table["model"].sum() / table["reference"].sum(), "low": low, "high": high,
+                     "scenarios": int((table["agents"] > 0).sum()), "agents": agents})
+    return pd.DataFrame(rows)
+
+
+def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1, k_pedestrian: int = 5,
+                  resamples: int = 2000, level: float = 0.95) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
+    run = load_trained(run_dir, which)
+    run.datamodule.setup(stage)
+    sums = scenario_sums(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
+                         run.datamodule.collate, run.datamodule.eval_batch_size)
+    return bootstrap_ratios(sums, resamples=resamples, level=level)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.paired", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
+    parser.add_argument("--stage", choices=("test", "val"), default="test")
+    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
+    parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
+    parser.add_argument("--resamples", type=int, default=2000)
+    parser.add_argument("--level", type=float, default=0.95)
+    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
+    args = parser.parse_args(argv)
+
+    def report() -> None:
+        table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
+                              args.resamples, args.level)
+        print(table.to_markdown(index=False, floatfmt=".3f"))
+        if args.out:
+            table.to_csv(args.out, index=False)
+
+    return run_command(report)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
