@@ -12,6 +12,11 @@ defaults:
 # One torch thread per job: the profiles' costs (sweeps/README.md) are for two jobs side by side on
 # two cores (launcher=joblib, or two sweeps at once), where threads=auto could not see the other.
 threads: 1
+# No sanity check before fitting (the validation code is the main job's, and every job still
+# validates at its end): it cost each LOKI job 13 s of CPU (two validation batches at N = 1 and
+# N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
+trainer:
+  num_sanity_val_steps: 0
 
 hydra:
   mode: MULTIRUN
