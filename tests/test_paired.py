@@ -21,13 +21,16 @@ from scenes import make_scene
 
 
 class GroundTruth(ForecastModel):
-    """Predicts the ground-truth future: an ADE of exactly 0."""
+    """Its first sample is the ground truth moved by (3, 4) m (an ADE of exactly 5 m), every
+    further sample the ground truth itself (a minADE of 0 from N = 2 on)."""
 
     def loss(self, batch: SceneBatch) -> dict[str, torch.Tensor]:
         return {"total": batch.obs_pos.new_zeros(())}
 
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
-        return Forecast(traj=batch.fut_pos[None].expand(num_samples, -1, -1, -1))
+        traj = batch.fut_pos[None].repeat(num_samples, 1, 1, 1)
+        traj[0] += torch.tensor([3.0, 4.0])
+        return Forecast(traj=traj)
 
 
 def test_two_scenarios_give_the_three_possible_replicate_ratios():
@@ -56,8 +59,11 @@ def test_scenario_sums_follow_the_windows_scenarios_across_batches():
     samples = [make_scene(rng, scenario=name) for name in ("s0", "s1", "s0")]  # the first batch mixes both
     collate = lambda chunk: collate_scenes(chunk, agent_radius=20.0, road_radius=35.0)
     reference = ConstantVelocity(1, 5)
-    sums = scenario_sums(GroundTruth(), reference, samples, collate, batch_size=2).set_index(["scenario", "group"])
-    assert (sums["model"] == 0).all()  # the ground truth has no error
+    single = scenario_sums(GroundTruth(), reference, samples, collate, batch_size=2)
+    assert np.allclose(single["model"], 5.0 * single["agents"])  # N = 1: the moved ground truth
+    sums = scenario_sums(GroundTruth(), reference, samples, collate, batch_size=2, num_samples=3)
+    sums = sums.set_index(["scenario", "group"])
+    assert (sums["model"] == 0).all()  # N = 3: the best sample is the ground truth
     for name, windows in (("s0", samples[::2]), ("s1", samples[1:2])):
         batch = collate(windows)
         ade = sample_errors(reference.predict(batch, 1).traj, batch.fut_pos, batch.fut_valid)[0][0]

@@ -1,5 +1,6 @@
-"""``python -m loki_exp.results.paired RUN_DIR``: a trained run's N = 1 ADE against the
-constant-velocity reference on the same agents, with a bootstrap confidence interval over scenarios.
+"""``python -m loki_exp.results.paired RUN_DIR``: a trained run's ADE (N = 1, or minADE over
+``--samples`` N) against the constant-velocity reference on the same agents, with a bootstrap
+confidence interval over scenarios.
 
 The targets of the main job are ratios to constant velocity, measured on a test split of a few
 scenarios (13 for preset ``small``). Its windows slide by one frame inside a scenario, so they are
@@ -8,6 +9,10 @@ thousands of scored agents. So the unit of resampling is the scenario (the unit 
 each replicate draws the split's scenarios with replacement and recomputes, per category, the ratio
 of the model's summed ADE to the reference's over the same scored agents (a paired ratio). The
 interval is the percentile interval of the replicates (``level``, 95 % by default).
+
+At N = 1 the model's figures are the run's own test ADE exactly (z = 0 is deterministic). For N > 1
+the error is the per-agent minADE over N samples drawn here (seeded with the run's seed, but not in
+the order the run's test drew them), so it matches the run's minADE to within sampling noise.
 """
 
 from __future__ import annotations
@@ -30,17 +35,18 @@ from loki_exp.models.cv import ConstantVelocity
 
 
 def scenario_sums(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
-                  collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int) -> pd.DataFrame:
-    """Per (scenario, group): the summed N = 1 ADE of ``model`` and of ``reference`` over the scored
-    agents of :data:`~loki_exp.metrics.GROUPS`, and their count (columns scenario, group, model,
-    reference, agents)."""
+                  collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
+                  num_samples: int = 1) -> pd.DataFrame:
+    """Per (scenario, group): the summed (min)ADE of ``model`` over ``num_samples`` samples and the
+    summed N = 1 ADE of ``reference``, over the scored agents of :data:`~loki_exp.metrics.GROUPS`,
+    and their count (columns scenario, group, model, reference, agents)."""
     parts = []
     for start in range(0, len(samples), batch_size):
         chunk = list(samples[start:start + batch_size])
         batch = collate(chunk)
         with torch.no_grad():
-            errors = [sample_errors(m.predict(batch, 1).traj, batch.fut_pos, batch.fut_valid)[0][0].numpy()
-                      for m in (model, reference)]
+            forecasts = model.predict(batch, num_samples), reference.predict(batch, 1)
+        errors = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0].min(0).values.numpy() for f in forecasts]
         scenario = np.array([chunk[s].scenario for s in batch.scene.tolist()])
         for group, mask in zip(GROUPS, category_masks(batch, scored_agents(batch)).numpy()):
             parts.append(pd.DataFrame({"scenario": scenario[mask], "group": group,
@@ -75,12 +81,12 @@ def bootstrap_ratios(sums: pd.DataFrame, resamples: int = 2000, seed: int = 0, l
 
 
 def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1, k_pedestrian: int = 5,
-                  resamples: int = 2000, level: float = 0.95) -> pd.DataFrame:
+                  resamples: int = 2000, level: float = 0.95, num_samples: int = 1) -> pd.DataFrame:
     """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
-    run = load_trained(run_dir, which)
+    run = load_trained(run_dir, which)  # seeds every RNG with the run's seed
     run.datamodule.setup(stage)
     sums = scenario_sums(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
-                         run.datamodule.collate, run.datamodule.eval_batch_size)
+                         run.datamodule.collate, run.datamodule.eval_batch_size, num_samples)
     return bootstrap_ratios(sums, resamples=resamples, level=level)
 
 
@@ -91,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
+    parser.add_argument("--samples", type=int, default=1, help="N: the model's minADE over N samples (default 1)")
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument("--level", type=float, default=0.95)
     parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
@@ -98,7 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def report() -> None:
         table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
-                              args.resamples, args.level)
+                              args.resamples, args.level, args.samples)
         print(table.to_markdown(index=False, floatfmt=".3f"))
         if args.out:
             table.to_csv(args.out, index=False)
