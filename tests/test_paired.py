@@ -15,7 +15,7 @@ from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
 from loki_exp.metrics import sample_errors
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
-from loki_exp.results.paired import bootstrap_ratios, main, scenario_sums
+from loki_exp.results.paired import bootstrap_ratios, check_same_windows, main, scenario_sums
 from predict_support import finish_tiny_run
 from scenes import make_scene
 
@@ -80,3 +80,20 @@ def test_the_cli_reproduces_the_runs_own_test_ade(tmp_path: Path):
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert table.loc["all", "model_ade"] == pytest.approx(metrics["test/N1/ADE/all"], rel=1e-5)
     assert (table["low"] <= table["ratio"]).all() and (table["ratio"] <= table["high"]).all()
+
+
+def test_a_run_against_itself_is_a_ratio_of_exactly_one(tmp_path: Path):
+    run_dir = finish_tiny_run(tmp_path / "tiny")
+    out = tmp_path / "self.csv"
+    assert main([str(run_dir), "--against", str(run_dir), "--resamples", "100", "--out", str(out)]) == 0
+    table = pd.read_csv(out)
+    assert (table[["ratio", "low", "high"]] == 1.0).all().all()
+
+
+def test_runs_on_other_windows_are_refused_naming_both():
+    rng = np.random.default_rng(0)
+    ours = [make_scene(rng, scenario="s0"), make_scene(rng, scenario="s1")]
+    theirs = [ours[0], make_scene(rng, scenario="s2")]
+    check_same_windows(ours, list(ours), "A", "B")
+    with pytest.raises(ValueError, match=r"A scores 2 windows and B 2, first different at #1"):
+        check_same_windows(ours, theirs, "A", "B")

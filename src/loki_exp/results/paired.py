@@ -1,6 +1,6 @@
-"""``python -m loki_exp.results.paired RUN_DIR``: a trained run's ADE (N = 1, or minADE over
-``--samples`` N) against the constant-velocity reference on the same agents, with a bootstrap
-confidence interval over scenarios.
+"""``python -m loki_exp.results.paired RUN_DIR [--against RUN_B]``: a trained run's ADE (N = 1, or
+minADE over ``--samples`` N) against the constant-velocity reference, or against another trained
+run, on the same agents, with a bootstrap confidence interval over scenarios.
 
 The targets of the main job are ratios to constant velocity, measured on a test split of a few
 scenarios (13 for preset ``small``). Its windows slide by one frame inside a scenario, so they are
@@ -13,6 +13,8 @@ interval is the percentile interval of the replicates (``level``, 95 % by defaul
 At N = 1 the model's figures are the run's own test ADE exactly (z = 0 is deterministic). For N > 1
 the error is the per-agent minADE over N samples drawn here (seeded with the run's seed, but not in
 the order the run's test drew them), so it matches the run's minADE to within sampling noise.
+Against another run (``--against``), both score the same N and must hold the same windows: the
+comparison of two methods or ablations paired by agent, which seed-to-seed spreads cannot give.
 """
 
 from __future__ import annotations
@@ -36,16 +38,16 @@ from loki_exp.models.cv import ConstantVelocity
 
 def scenario_sums(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
                   collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
-                  num_samples: int = 1) -> pd.DataFrame:
-    """Per (scenario, group): the summed (min)ADE of ``model`` over ``num_samples`` samples and the
-    summed N = 1 ADE of ``reference``, over the scored agents of :data:`~loki_exp.metrics.GROUPS`,
-    and their count (columns scenario, group, model, reference, agents)."""
+                  num_samples: int = 1, reference_samples: int = 1) -> pd.DataFrame:
+    """Per (scenario, group): the summed (min)ADE of ``model`` over ``num_samples`` samples and of
+    ``reference`` over ``reference_samples``, over the scored agents of
+    :data:`~loki_exp.metrics.GROUPS`, and their count (columns scenario, group, model, reference, agents)."""
     parts = []
     for start in range(0, len(samples), batch_size):
         chunk = list(samples[start:start + batch_size])
         batch = collate(chunk)
         with torch.no_grad():
-            forecasts = model.predict(batch, num_samples), reference.predict(batch, 1)
+            forecasts = model.predict(batch, num_samples), reference.predict(batch, reference_samples)
         errors = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0].min(0).values.numpy() for f in forecasts]
         scenario = np.array([chunk[s].scenario for s in batch.scene.tolist()])
         for group, mask in zip(GROUPS, category_masks(batch, scored_agents(batch)).numpy()):
@@ -80,13 +82,32 @@ def bootstrap_ratios(sums: pd.DataFrame, resamples: int = 2000, seed: int = 0, l
     return pd.DataFrame(rows)
 
 
+def check_same_windows(samples: Sequence[SceneSample], other: Sequence[SceneSample], name: str,
+                       other_name: str) -> None:
+    """Two runs are compared agent by agent only on the same windows (same data, preset and split)."""
+    keys, other_keys = [(s.scenario, s.anchor_frame) for s in samples], [(s.scenario, s.anchor_frame) for s in other]
+    if keys != other_keys:
+        first = next((i for i, (a, b) in enumerate(zip(keys, other_keys)) if a != b), min(len(keys), len(other_keys)))
+        raise ValueError(f"{name} scores {len(keys)} windows and {other_name} {len(other_keys)}, first different at "
+                         f"#{first}: expected both runs on the same data, preset and split")
+
+
 def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1, k_pedestrian: int = 5,
-                  resamples: int = 2000, level: float = 0.95, num_samples: int = 1) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
+                  resamples: int = 2000, level: float = 0.95, num_samples: int = 1,
+                  against: Path | None = None) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle,
+    k_pedestrian)``, or against the checkpoint of the run ``against`` at the same N."""
     run = load_trained(run_dir, which)  # seeds every RNG with the run's seed
     run.datamodule.setup(stage)
-    sums = scenario_sums(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
-                         run.datamodule.collate, run.datamodule.eval_batch_size, num_samples)
+    samples = run.datamodule.samples[stage]
+    reference, reference_samples = ConstantVelocity(k_vehicle, k_pedestrian), 1
+    if against is not None:
+        other = load_trained(against, which)
+        other.datamodule.setup(stage)
+        check_same_windows(samples, other.datamodule.samples[stage], str(run_dir), str(against))
+        reference, reference_samples = other.system.model, num_samples
+    sums = scenario_sums(run.system.model, reference, samples, run.datamodule.collate, run.datamodule.eval_batch_size,
+                         num_samples, reference_samples)
     return bootstrap_ratios(sums, resamples=resamples, level=level)
 
 
@@ -95,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
     parser.add_argument("--stage", choices=("test", "val"), default="test")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser.add_argument("--against", type=Path, default=None, help="another trained run as the reference (same N)")
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
     parser.add_argument("--samples", type=int, default=1, help="N: the model's minADE over N samples (default 1)")
@@ -105,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def report() -> None:
         table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
-                              args.resamples, args.level, args.samples)
+                              args.resamples, args.level, args.samples, args.against)
         print(table.to_markdown(index=False, floatfmt=".3f"))
         if args.out:
             table.to_csv(args.out, index=False)
