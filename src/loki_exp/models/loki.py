@@ -34,7 +34,13 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   head predicts a correction to the constant-velocity step (velocity averaged over the last
   ``cv_k_*`` frames, the :class:`ConstantVelocity` reference), and the CVAE models the endpoint
   minus the constant-velocity endpoint, so an untrained decoder already starts from the reference.
-  With both and agent frames, 10 epochs gave 3.53 / 0.63 m.
+  With both and agent frames, 10 epochs gave 3.53 / 0.63 m. The pedestrians' base averages
+  ``cv_k_pedestrian`` = 5 velocities (the reference's k, best of 1-5 on validation). A probe with 8
+  (the main job's recipe, seed 42, one thread; constant velocity on validation: k = 5 / 8 / 12
+  0.493 / 0.478 / 0.494 m) gave on validation pedestrians 0.455 m at N = 1 and 0.265 m at N = 20
+  against the default's 0.492 / 0.278 m, vehicles 2.711 / 1.353 m against 2.691 / 1.257 m (within
+  the thread-count and seed spread), vehicle intentions 75.2 against 73.3 %. Not the default yet:
+  every LOKI row of ``results/`` would have to be rerun with it (issue 9's note).
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): a pedestrian's
   step is ~8x shorter than a car's; in one unit its errors hardly counted in the loss, and even with
   its ground-truth goal the decoder was no better than constant velocity for pedestrians
