@@ -40,7 +40,8 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   0.493 / 0.478 / 0.494 m) gave on validation pedestrians 0.455 m at N = 1 and 0.265 m at N = 20
   against the default's 0.492 / 0.278 m, vehicles 2.711 / 1.353 m against 2.691 / 1.257 m (within
   the thread-count and seed spread), vehicle intentions 75.2 against 73.3 %. Not the default yet:
-  every LOKI row of ``results/`` would have to be rerun with it (issue 9's note).
+  every LOKI row of ``results/`` would have to be rerun with it (its metrics.json:
+  ``results/probes/ours_ic_sg_cv_k_pedestrian_8/``).
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): a pedestrian's
   step is ~8x shorter than a car's; in one unit its errors hardly counted in the loss, and even with
   its ground-truth goal the decoder was no better than constant velocity for pedestrians

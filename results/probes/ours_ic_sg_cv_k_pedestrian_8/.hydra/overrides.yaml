@@ -1,0 +1,3 @@
+- +experiment=ours_ic_sg
+- model.cv_k_pedestrian=8
+- logger=csv
