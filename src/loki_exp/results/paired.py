@@ -11,8 +11,9 @@ of the model's summed ADE to the reference's over the same scored agents (a pair
 interval is the percentile interval of the replicates (``level``, 95 % by default).
 
 At N = 1 the model's figures are the run's own test ADE exactly (z = 0 is deterministic). For N > 1
-the error is the per-agent minADE over N samples drawn here (seeded with the run's seed, but not in
-the order the run's test drew them), so it matches the run's minADE to within sampling noise.
+the error is the per-agent minADE over N samples drawn here (seeded with the seed of the last run
+loaded, RUN_B's with ``--against``, and not in the order the run's test drew them), so it matches
+the run's minADE to within sampling noise.
 Against another run (``--against``), both score the same N and must hold the same windows: the
 comparison of two methods or ablations paired by agent, which seed-to-seed spreads cannot give.
 """
@@ -97,7 +98,7 @@ def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_veh
                   against: Path | None = None) -> pd.DataFrame:
     """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle,
     k_pedestrian)``, or against the checkpoint of the run ``against`` at the same N."""
-    run = load_trained(run_dir, which)  # seeds every RNG with the run's seed
+    run = load_trained(run_dir, which)  # seeds every RNG with the run's seed (again by ``against``'s)
     run.datamodule.setup(stage)
     samples = run.datamodule.samples[stage]
     reference, reference_samples = ConstantVelocity(k_vehicle, k_pedestrian), 1
