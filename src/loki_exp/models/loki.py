@@ -213,6 +213,7 @@ from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.goal_selection import kmeans_goals
 from loki_exp.models.layers import mlp
+from loki_exp.models.observed_scene import ObservedSceneContext, relative_motion
 
 log = logging.getLogger(__name__)
 
@@ -362,10 +363,7 @@ class SceneGraphDecoder(nn.Module):
 
     def edge_features(self, pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
         """MLP(Δp, v_j, v_i, v_j − v_i) from world metres, every vector in the receiver's frame and units."""
-        send, recv = edges
-        v_j, v_i = vel[send], vel[recv]
-        vectors = torch.stack([pos[send] - pos[recv], v_j, v_i, v_j - v_i], dim=1)  # [E, 4, 2]
-        return self.edge_attr(frame.to_local_at(vectors, recv).flatten(1))
+        return self.edge_attr(relative_motion(pos, vel, edges, frame))
 
     # ---------------------------------------------------------------------------- intentions
     def intention_logits(self, h: Tensor, is_vehicle: Tensor, last_action: Tensor) -> tuple[Tensor, Tensor]:
@@ -517,6 +515,7 @@ class LokiModel(ForecastModel):
         goal_dropout: float = 0.0,
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
+        goal_scene_context: bool = False,
     ) -> None:
         super().__init__()
         if oracle_intention_hz is not None and (not use_intention or oracle_intention_hz <= 0):
@@ -547,6 +546,8 @@ class LokiModel(ForecastModel):
 
         # Observation encoder: GRU(21 -> 64).
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS, encoder_hidden)
+        # Beyond the paper: the encoding reads the observed scene before the goal is proposed.
+        self.observed_scene = ObservedSceneContext(encoder_hidden, edge_attr_sizes) if goal_scene_context else None
         # Long-term goal proposal network (PECNet CVAE), conditioned on the 64-d history encoding.
         self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes, goal_dropout)
         state = encoder_hidden + self.goal_proposal.destination_dim  # 64 + 16 = 80
@@ -642,7 +643,8 @@ class LokiModel(ForecastModel):
         return frame, cv_step
 
     def encode_observation(self, batch: SceneBatch, frame: AgentFrame | None = None) -> Tensor:
-        """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped."""
+        """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped.
+        With ``goal_scene_context``, c_i then reads the last observed scene (:class:`ObservedSceneContext`)."""
         frame = frame if frame is not None else self.frames(batch)[0]
         relative = frame.to_local(batch.obs_pos - batch.last_obs_pos[:, None])
         actions = torch.cat(
@@ -658,6 +660,8 @@ class LokiModel(ForecastModel):
         h = relative.new_zeros(batch.num_agents, self.encoder_past.hidden_size)
         for t in range(batch.t_obs):
             h = torch.where(batch.obs_valid[:, t, None], self.encoder_past(inputs[:, t], h), h)
+        if self.observed_scene is not None:
+            h = self.observed_scene(batch, h, self.constant_velocity.velocity(batch), frame, self.use_scene_graph)
         return h
 
     def ground_truth_goal(self, batch: SceneBatch, frame: AgentFrame | None = None,

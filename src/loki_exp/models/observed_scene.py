@@ -1,0 +1,58 @@
+"""The observed scene around each agent, for LOKI's goal network (beyond the paper; issue 9).
+
+The paper's goal proposal network, like PECNet's, conditions on the agent's own history only. On
+the embedded benchmark the goal is what limits the N = 1 forecast (decoding the ground-truth goal
+halves the vehicles' ADE), and where a car will be in 5 s depends on what is around it at the last
+observed frame: the car ahead braking, the queue at a stop line, the intersection's entrances and
+exits. :class:`ObservedSceneContext` lets the history encoding c_i read that before the goal is
+proposed, with one message-passing step of the same form as the decoder's:
+
+    c'_i = c_i + TransformerConv([c, r], e)_i,   e_ij = MLP(Δp_ij, v_j, v_i, v_j − v_i)
+
+over the last observed frame's radius graph (agents within 20 m, road entrance/exit nodes within
+35 m), every edge vector in the receiver's frame and units. ``goal_scene_context`` switches it; off
+is the paper's goal network. With the scene graph off (the SG ablation) it has no edges.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch_geometric.nn import TransformerConv
+
+from loki_exp.data.batch import SceneBatch
+from loki_exp.models.agent_frame import AgentFrame
+from loki_exp.models.layers import mlp
+
+
+def relative_motion(pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
+    """[E, 8]: (Δp_ij, v_j, v_i, v_j − v_i) of each edge (sender j, receiver i) from world metres,
+    every vector in the receiver's axes and units (the supplement's edge-attribute input)."""
+    send, recv = edges
+    v_j, v_i = vel[send], vel[recv]
+    vectors = torch.stack([pos[send] - pos[recv], v_j, v_i, v_j - v_i], dim=1)  # [E, 4, 2]
+    return frame.to_local_at(vectors, recv).flatten(1)
+
+
+class ObservedSceneContext(nn.Module):
+    """c' = c + TransformerConv over agents and road nodes at the last observed frame."""
+
+    def __init__(self, hidden: int, edge_attr_sizes: tuple[int, ...] | list[int]) -> None:
+        super().__init__()
+        self.edge_attr = mlp(edge_attr_sizes)
+        self.road_node_embedding = nn.Parameter(0.1 * torch.randn(hidden))
+        self.transformer_conv = TransformerConv(hidden, hidden, heads=1, edge_dim=edge_attr_sizes[-1])
+
+    def forward(self, batch: SceneBatch, context: Tensor, velocity: Tensor, frame: AgentFrame,
+                use_scene_graph: bool) -> Tensor:
+        """``context`` [A, hidden] the history encodings, ``velocity`` [A, 2] world m/s -> c' [A, hidden]."""
+        a = batch.num_agents
+        if use_scene_graph:
+            edges = torch.cat([batch.edge_index_aa, torch.stack([batch.edge_index_ra[0] + a, batch.edge_index_ra[1]])], 1)
+        else:
+            edges = batch.edge_index_aa.new_zeros(2, 0)
+        pos = torch.cat([batch.last_obs_pos, batch.road_pos])
+        vel = torch.cat([velocity * batch.dt, torch.zeros_like(batch.road_pos)])  # metres per frame
+        edge_attr = self.edge_attr(relative_motion(pos, vel, edges, frame))
+        roads = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
+        return context + self.transformer_conv(torch.cat([context, roads]), edges, edge_attr)[:a]
