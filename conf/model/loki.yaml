@@ -48,4 +48,4 @@ goal_dropout: 0.0  # and of the goal decoder D
 intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges
-goal_scene_context: false  # beyond the paper: the goal network's encoding reads the last observed scene graph (models.observed_scene)
+scene_context: none  # beyond the paper: c reads the last observed scene graph (models.observed_scene) for the decoder's h0 (decoder) or also for the goal network (goal); none = the paper

@@ -515,7 +515,7 @@ class LokiModel(ForecastModel):
         goal_dropout: float = 0.0,
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
-        goal_scene_context: bool = False,
+        scene_context: str = "none",
     ) -> None:
         super().__init__()
         if oracle_intention_hz is not None and (not use_intention or oracle_intention_hz <= 0):
@@ -546,8 +546,12 @@ class LokiModel(ForecastModel):
 
         # Observation encoder: GRU(21 -> 64).
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS, encoder_hidden)
-        # Beyond the paper: the encoding reads the observed scene before the goal is proposed.
-        self.observed_scene = ObservedSceneContext(encoder_hidden, edge_attr_sizes) if goal_scene_context else None
+        # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder) or
+        # for the goal network as well (goal).
+        if scene_context not in ("none", "decoder", "goal"):
+            raise ValueError(f"scene_context={scene_context!r}; expected 'none', 'decoder' or 'goal'")
+        self.scene_context = scene_context
+        self.observed_scene = ObservedSceneContext(encoder_hidden, edge_attr_sizes) if scene_context != "none" else None
         # Long-term goal proposal network (PECNet CVAE), conditioned on the 64-d history encoding.
         self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes, goal_dropout)
         state = encoder_hidden + self.goal_proposal.destination_dim  # 64 + 16 = 80
@@ -643,8 +647,7 @@ class LokiModel(ForecastModel):
         return frame, cv_step
 
     def encode_observation(self, batch: SceneBatch, frame: AgentFrame | None = None) -> Tensor:
-        """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped.
-        With ``goal_scene_context``, c_i then reads the last observed scene (:class:`ObservedSceneContext`)."""
+        """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped."""
         frame = frame if frame is not None else self.frames(batch)[0]
         relative = frame.to_local(batch.obs_pos - batch.last_obs_pos[:, None])
         actions = torch.cat(
@@ -660,9 +663,16 @@ class LokiModel(ForecastModel):
         h = relative.new_zeros(batch.num_agents, self.encoder_past.hidden_size)
         for t in range(batch.t_obs):
             h = torch.where(batch.obs_valid[:, t, None], self.encoder_past(inputs[:, t], h), h)
-        if self.observed_scene is not None:
-            h = self.observed_scene(batch, h, self.constant_velocity.velocity(batch), frame, self.use_scene_graph)
         return h
+
+    def encode(self, batch: SceneBatch, frame: AgentFrame) -> tuple[Tensor, Tensor]:
+        """(the goal network's condition, the decoder's c in h⁰) [A, 64] each: c_i for both (the paper),
+        or c_i after reading the last observed scene (:class:`ObservedSceneContext`, ``scene_context``)."""
+        c = self.encode_observation(batch, frame)
+        if self.observed_scene is None:
+            return c, c
+        scene = self.observed_scene(batch, c, self.constant_velocity.velocity(batch), frame, self.use_scene_graph)
+        return (scene if self.scene_context == "goal" else c), scene
 
     def ground_truth_goal(self, batch: SceneBatch, frame: AgentFrame | None = None,
                           cv_step: Tensor | None = None) -> Tensor:
@@ -708,7 +718,7 @@ class LokiModel(ForecastModel):
     def loss(self, batch: SceneBatch) -> dict[str, Tensor]:
         """λ1 (α1 KL + α2 ||Ĝ - G||²) + λ2 L_int + λ3 ||V - V̂||₂, on ``has_loss`` agents' valid futures."""
         frame, cv_step = self.frames(batch)
-        context = self.encode_observation(batch, frame)
+        context, decoder_context = self.encode(batch, frame)
         goal = self.ground_truth_goal(batch, frame, cv_step)
         has_goal = batch.fut_valid[:, -1]
         cvae = self.goal_proposal(context, goal)
@@ -736,10 +746,11 @@ class LokiModel(ForecastModel):
         if self.intention_goal == "mode" and self.use_intention:
             # A second graph copy decodes every agent from its z = 0 goal, the N = 1 forecast's; the
             # intention heads are trained there, the trajectory on the first copy.
-            both = self.decode_goals(batch, context, torch.stack([decoder_goal, mode_goal.detach()]), frame, cv_step)
+            both = self.decode_goals(batch, decoder_context, torch.stack([decoder_goal, mode_goal.detach()]), frame,
+                                     cv_step)
             out, out_intent = both.copy(0, batch.num_agents), both.copy(1, batch.num_agents)
         else:
-            out = out_intent = self.decode_goals(batch, context, decoder_goal[None], frame, cv_step)
+            out = out_intent = self.decode_goals(batch, decoder_context, decoder_goal[None], frame, cv_step)
 
         path = torch.cat([batch.last_obs_pos[:, None], batch.fut_pos], dim=1)
         true_vel = frame.to_local(path[:, 1:] - path[:, :-1])
@@ -789,9 +800,9 @@ class LokiModel(ForecastModel):
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
         k, a = num_samples, batch.num_agents
         frame, cv_step = self.frames(batch)
-        context = self.encode_observation(batch, frame)
+        context, decoder_context = self.encode(batch, frame)
         goals = self.sample_goals(batch, context, k)  # [K, A, 2]
-        out = self.decode_goals(batch, context, goals, frame, cv_step)
+        out = self.decode_goals(batch, decoder_context, goals, frame, cv_step)
         offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None
         return Forecast(

@@ -115,7 +115,8 @@ def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_veh
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m loki_exp.results.paired", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
-    parser.add_argument("--stage", choices=("test", "val"), default="test")
+    parser.add_argument("--stage", choices=("test", "val", "train"), default="test",
+                        help="split (train: the generalisation gap, against the same reference)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
     parser.add_argument("--against", type=Path, default=None, help="another trained run as the reference (same N)")
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
