@@ -37,7 +37,7 @@ residual_velocity: true  # the trajectory head predicts a correction to the cons
 residual_base: cv  # that step: cv (constant velocity) | goal ((G - p) / steps left: straight for the goal)
 goal_relative_to_cv: true  # the CVAE models the endpoint minus the constant-velocity endpoint
 cv_k_vehicle: 1  # constant-velocity reference inside the model: velocities averaged (vehicles)
-cv_k_pedestrian: 5  # (pedestrians)
+cv_k_pedestrian: 8  # (pedestrians: 8 chosen on validation over the reference's 5, three seeds; models.loki docstring)
 # Paper-fidelity switches (issue 9): true = the paper's behaviour unless stated.
 graph_per_step: true  # rebuild the radius graph at every future step from the predicted positions
 goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
