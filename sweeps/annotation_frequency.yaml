@@ -17,6 +17,11 @@ threads: 1
 # N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
 trainer:
   num_sanity_val_steps: 0
+# The committed runs (results/runs/annotation_frequency/cpu-2026-12-18) were made before the LOKI
+# default became 8 (conf/model/loki.yaml); pinned to their value so that they are this config's
+# results. Remove the pin when the sweep is rerun.
+model:
+  cv_k_pedestrian: 5
 
 hydra:
   mode: MULTIRUN

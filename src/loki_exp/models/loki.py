@@ -35,13 +35,28 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   ``cv_k_*`` frames, the :class:`ConstantVelocity` reference), and the CVAE models the endpoint
   minus the constant-velocity endpoint, so an untrained decoder already starts from the reference.
   With both and agent frames, 10 epochs gave 3.53 / 0.63 m. The pedestrians' base averages
-  ``cv_k_pedestrian`` = 5 velocities (the reference's k, best of 1-5 on validation). A probe with 8
-  (the main job's recipe, seed 42, one thread; constant velocity on validation: k = 5 / 8 / 12
-  0.493 / 0.478 / 0.494 m) gave on validation pedestrians 0.455 m at N = 1 and 0.265 m at N = 20
-  against the default's 0.492 / 0.278 m, vehicles 2.711 / 1.353 m against 2.691 / 1.257 m (within
-  the thread-count and seed spread), vehicle intentions 75.2 against 73.3 %. Not the default yet:
-  every LOKI row of ``results/`` would have to be rerun with it (its metrics.json:
-  ``results/probes/ours_ic_sg_cv_k_pedestrian_8/``).
+  ``cv_k_pedestrian`` = 8 velocities, chosen on validation (constant velocity alone: k = 5 / 8 / 12
+  0.493 / 0.478 / 0.494 m; the reference keeps the best of 1-5, as the issue defines it). The main
+  job's recipe, one thread, validation, vehicles / pedestrians N = 1 ADE, N = 20 minADE: seed 1
+  k = 5 2.655 / 0.508 m, 1.227 / 0.308 m against k = 8 2.699 / 0.480 m, 1.221 / 0.281 m; seed 42
+  (k = 5 on two threads) 2.691 / 0.492 m, 1.262 / 0.283 m against 2.711 / 0.455 m, 1.353 / 0.265 m;
+  seed 2 (with ``scene_context: decoder``, below) 0.490 against 0.473 m on pedestrians. Pedestrians
+  gain 3-7 % at N = 1 in every seed; vehicles move by less than their seed spread. (Disclosure:
+  constant velocity's test figures for k = 5 / 8 / 12 were seen before this validation check.)
+* **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper:
+  none): c_i reads the last observed frame's scene graph once, c' = c + TransformerConv(c, e).
+  Why: a pedestrian's constant-velocity endpoint error is 0.5 m or less for 66 % of validation
+  pedestrians, and 15 % of them (stops, starts, corners) make 69 % of it; even on the training split
+  the z = 0 goal is only 5 % closer to the endpoint than constant velocity (0.975 against 1.027 m;
+  vehicles 3.82 against 5.97 m). With ``goal`` (the goal network conditions on c' too), seed 42,
+  k = 8: the training split's pedestrian goals fit (0.437 m) but validation's do not (1.031 against
+  1.051 m): N = 1 3.011 / 0.497 m, N = 20 1.075 / 0.280 m against 2.711 / 0.455 m, 1.353 / 0.265 m.
+  With ``decoder`` (only h⁰ reads c'): seeds 1 / 2 / 42 gave 2.741 / 0.473, 2.697 / 0.473 and
+  2.720 / 0.470 m at N = 1, 1.213 / 0.282, 1.229 / 0.268 and 1.186 / 0.261 m at N = 20, vehicle
+  intentions 74.8, 76.3 and 76.6 % (k = 8 without it, seeds 1 / 42: 2.699 / 0.480 and 2.711 /
+  0.455 m, 1.221 / 0.281 and 1.353 / 0.265 m, 73.6 and 75.2 %). Every difference is within the
+  seed spread, so the default stays the paper's ``none``: 44 training scenarios are too few to
+  learn, rather than memorise, what the scene says about a goal.
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): a pedestrian's
   step is ~8x shorter than a car's; in one unit its errors hardly counted in the loss, and even with
   its ground-truth goal the decoder was no better than constant velocity for pedestrians

@@ -51,6 +51,7 @@ model:
   position_weight: 0.0
   intention_goal: decoder
   goal_teacher_forcing: 1.0
+  pedestrian_goal_teacher_forcing: null
   sigma_single: 0.0
   sigma_multi: 1.5
   goal_candidates: 200
@@ -63,7 +64,7 @@ model:
   residual_base: cv
   goal_relative_to_cv: true
   cv_k_vehicle: 1
-  cv_k_pedestrian: 5
+  cv_k_pedestrian: 8
   graph_per_step: true
   goal_in_decoder_input: true
   intention_in_state: true
@@ -73,6 +74,7 @@ model:
   intent_weight_power: 0.5
   agent_radius: 20.0
   road_radius: 35.0
+  scene_context: none
 windows:
   obs_len: 15
   pred_len: 25

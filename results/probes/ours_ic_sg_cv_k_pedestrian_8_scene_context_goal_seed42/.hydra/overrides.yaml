@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- model.cv_k_pedestrian=8
+- model.goal_scene_context=true
+- logger=csv
+- threads=1

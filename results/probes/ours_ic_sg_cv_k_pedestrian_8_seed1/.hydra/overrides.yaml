@@ -1,0 +1,6 @@
+- +experiment=ours_ic_sg
+- model.cv_k_pedestrian=8
+- model.scene_context=none
+- logger=csv
+- threads=1
+- seed=1
