@@ -12,7 +12,8 @@ import torch
 
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
-from loki_exp.metrics import sample_errors
+from loki_exp.evaluate import load_trained
+from loki_exp.metrics import sample_errors, scored_agents
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.results.paired import bootstrap_ratios, check_same_windows, main, scenario_sums
@@ -88,6 +89,23 @@ def test_a_run_against_itself_is_a_ratio_of_exactly_one(tmp_path: Path):
     assert main([str(run_dir), "--against", str(run_dir), "--resamples", "100", "--out", str(out)]) == 0
     table = pd.read_csv(out)
     assert (table[["ratio", "low", "high"]] == 1.0).all().all()
+
+
+def test_the_train_stage_scores_every_training_window(tmp_path: Path):
+    """``--stage train`` (the generalisation gap): the training split's scored agents, not the test's."""
+    run_dir = finish_tiny_run(tmp_path / "tiny")
+    tables = {}
+    for stage in ("train", "test"):
+        out = tmp_path / f"{stage}.csv"
+        assert main([str(run_dir), "--stage", stage, "--resamples", "50", "--out", str(out)]) == 0
+        tables[stage] = pd.read_csv(out).set_index("group")
+    run = load_trained(run_dir, "best")
+    run.datamodule.setup("fit")
+    train = run.datamodule.samples["train"]
+    scored = sum(int(scored_agents(run.datamodule.collate([s])).sum()) for s in train)
+    assert tables["train"].loc["all", "agents"] == scored
+    assert tables["train"].loc["all", "scenarios"] == len({s.scenario for s in train})
+    assert tables["train"].loc["all", "agents"] != tables["test"].loc["all", "agents"]
 
 
 def test_runs_on_other_windows_are_refused_naming_both():

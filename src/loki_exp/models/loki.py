@@ -178,7 +178,7 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   at N = 20: more scenarios are not what the remaining gap to the targets needs.
 * A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
   pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
-* Other single goals (test-time, the main job's checkpoint, vehicles / pedestrians against the
+* Other single goals (test-time, the k = 5 main job's checkpoint, vehicles / pedestrians against the
   z = 0 goal's 2.691 / 0.492 m): its offset from the constant-velocity endpoint scaled by
   s = 0 / 0.5 / 0.75 / 1.25 / 1.5 gave 3.354 / 0.530, 2.919 / 0.514, 2.776 / 0.502, 2.672 / 0.486 and
   2.750 / 0.482 m (vehicle intention accuracy 78.9 / 77.0 / 75.2 / 71.4 / 69.5 % against 73.3 %);
