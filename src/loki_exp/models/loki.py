@@ -79,7 +79,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   0.270 / 2.227 m; M = 400 at σ = 1.5: 1.232 / 0.270 / 2.079 m. Default M = 200, σ = 1.5.
   ``pedestrian_sigma_multi`` gives pedestrians a σ of their own (without candidates, σ_ped = 3 / 4
   gave pedestrians 0.282 / 0.285 m against 0.286 m but vehicles 1.467 / 1.470 m against 1.435 m:
-  pedestrians' futures reach vehicles through the scene graph), so it stays null.
+  pedestrians' futures reach vehicles through the scene graph), so it stays null. With the
+  candidates (the main job's checkpoint at k = 8, validation, ``python -m loki_exp.evaluate RUN --stage
+  val --set model.pedestrian_sigma_multi=S``) S = 2.0 / 2.5 gave pedestrians 0.256 / 0.261 m against
+  0.269 m at σ = 1.5, vehicles 1.295 / 1.305 m against 1.244 m: the same trade.
 * **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
   agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
   lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
