@@ -29,7 +29,8 @@ def test_relative_motion_is_in_the_receivers_axes_and_units():
 def contexts_and_goal(net: LokiModel, batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(the goal network's condition, the decoder's c, the z = 0 goal)."""
     with torch.no_grad():
-        goal_context, decoder_context = net.encode(batch, net.frames(batch)[0])
+        frame, cv_step = net.frames(batch)
+        goal_context, decoder_context = net.encode(batch, frame, cv_step)
         return goal_context, decoder_context, net.goal_proposal.sample(goal_context, 1, sigma=0.0)[0]
 
 

@@ -3,13 +3,16 @@
 A batch concatenates the agents of its scenes (``batch.scene``), PyG-style, and agents of different
 scenes never meet. :func:`scene_pairs` joins every pair of one scene (S-GAN pools over every
 pedestrian of its window, Social-STGCNN's and PECNet's graphs join every pair, LOKI's graph per
-step); :func:`disjoint_copies` stacks K copies of a graph so K samples decode in one pass.
+step); :func:`observed_edges` is LOKI's radius graph of the last observed frame over agents and road
+nodes; :func:`disjoint_copies` stacks K copies of a graph so K samples decode in one pass.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
+
+from loki_exp.data.batch import SceneBatch
 
 
 def scene_pairs(scene: Tensor, include_self: bool = False) -> tuple[Tensor, Tensor]:
@@ -33,6 +36,13 @@ def scene_pairs(scene: Tensor, include_self: bool = False) -> tuple[Tensor, Tens
         keep = receiver != sender
         receiver, sender = receiver[keep], sender[keep]
     return order[receiver], order[sender]
+
+
+def observed_edges(batch: SceneBatch) -> Tensor:
+    """[2, E] (sender, receiver) over nodes [A agents, R roads]: the batch's agent->agent and
+    road->agent edges of the last observed frame, road ``r`` as node ``A + r``."""
+    roads = torch.stack([batch.edge_index_ra[0] + batch.num_agents, batch.edge_index_ra[1]])
+    return torch.cat([batch.edge_index_aa, roads], dim=1)
 
 
 def disjoint_copies(edges: Tensor, copies: int, num_nodes: int) -> Tensor:

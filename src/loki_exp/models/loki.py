@@ -225,7 +225,7 @@ from torch_geometric.nn import TransformerConv
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
 from loki_exp.models.agent_frame import AgentFrame, type_units
-from loki_exp.models.agent_graph import scene_pairs
+from loki_exp.models.agent_graph import observed_edges, scene_pairs
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
@@ -370,8 +370,7 @@ class SceneGraphDecoder(nn.Module):
             send, recv = send[keep], recv[keep]
             radius = torch.where(send < a, self.agent_radius, self.road_radius).to(batch.obs_pos.dtype)
         else:
-            send = torch.cat([batch.edge_index_aa[0], batch.edge_index_ra[0] + a])
-            recv = torch.cat([batch.edge_index_aa[1], batch.edge_index_ra[1]])
+            send, recv = observed_edges(batch)
             radius = torch.full(send.shape, float("inf"), device=device)
         offsets = (torch.arange(k, device=device) * a)[:, None]
         is_road = send >= a
@@ -683,13 +682,13 @@ class LokiModel(ForecastModel):
             h = torch.where(batch.obs_valid[:, t, None], self.encoder_past(inputs[:, t], h), h)
         return h
 
-    def encode(self, batch: SceneBatch, frame: AgentFrame) -> tuple[Tensor, Tensor]:
+    def encode(self, batch: SceneBatch, frame: AgentFrame, cv_step: Tensor) -> tuple[Tensor, Tensor]:
         """(the goal network's condition, the decoder's c in h⁰) [A, 64] each: c_i for both (the paper),
         or c_i after reading the last observed scene (:class:`ObservedSceneContext`, ``scene_context``)."""
         c = self.encode_observation(batch, frame)
         if self.observed_scene is None:
             return c, c
-        scene = self.observed_scene(batch, c, self.constant_velocity.velocity(batch), frame, self.use_scene_graph)
+        scene = self.observed_scene(batch, c, frame.to_world(cv_step), frame, self.use_scene_graph)
         return (scene if self.scene_context == "goal" else c), scene
 
     def ground_truth_goal(self, batch: SceneBatch, frame: AgentFrame | None = None,
@@ -736,7 +735,7 @@ class LokiModel(ForecastModel):
     def loss(self, batch: SceneBatch) -> dict[str, Tensor]:
         """λ1 (α1 KL + α2 ||Ĝ - G||²) + λ2 L_int + λ3 ||V - V̂||₂, on ``has_loss`` agents' valid futures."""
         frame, cv_step = self.frames(batch)
-        context, decoder_context = self.encode(batch, frame)
+        context, decoder_context = self.encode(batch, frame, cv_step)
         goal = self.ground_truth_goal(batch, frame, cv_step)
         has_goal = batch.fut_valid[:, -1]
         cvae = self.goal_proposal(context, goal)
@@ -818,7 +817,7 @@ class LokiModel(ForecastModel):
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
         k, a = num_samples, batch.num_agents
         frame, cv_step = self.frames(batch)
-        context, decoder_context = self.encode(batch, frame)
+        context, decoder_context = self.encode(batch, frame, cv_step)
         goals = self.sample_goals(batch, context, k)  # [K, A, 2]
         out = self.decode_goals(batch, decoder_context, goals, frame, cv_step)
         offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)

@@ -22,6 +22,7 @@ from torch_geometric.nn import TransformerConv
 
 from loki_exp.data.batch import SceneBatch
 from loki_exp.models.agent_frame import AgentFrame
+from loki_exp.models.agent_graph import observed_edges
 from loki_exp.models.layers import mlp
 
 
@@ -43,16 +44,13 @@ class ObservedSceneContext(nn.Module):
         self.road_node_embedding = nn.Parameter(0.1 * torch.randn(hidden))
         self.transformer_conv = TransformerConv(hidden, hidden, heads=1, edge_dim=edge_attr_sizes[-1])
 
-    def forward(self, batch: SceneBatch, context: Tensor, velocity: Tensor, frame: AgentFrame,
+    def forward(self, batch: SceneBatch, context: Tensor, step: Tensor, frame: AgentFrame,
                 use_scene_graph: bool) -> Tensor:
-        """``context`` [A, hidden] the history encodings, ``velocity`` [A, 2] world m/s -> c' [A, hidden]."""
-        a = batch.num_agents
-        if use_scene_graph:
-            edges = torch.cat([batch.edge_index_aa, torch.stack([batch.edge_index_ra[0] + a, batch.edge_index_ra[1]])], 1)
-        else:
-            edges = batch.edge_index_aa.new_zeros(2, 0)
+        """``context`` [A, hidden] the history encodings, ``step`` [A, 2] each agent's constant-velocity
+        displacement per frame in world metres (the decoder's first-step velocity) -> c' [A, hidden]."""
+        edges = observed_edges(batch) if use_scene_graph else batch.edge_index_aa.new_zeros(2, 0)
         pos = torch.cat([batch.last_obs_pos, batch.road_pos])
-        vel = torch.cat([velocity * batch.dt, torch.zeros_like(batch.road_pos)])  # metres per frame
+        vel = torch.cat([step, torch.zeros_like(batch.road_pos)])
         edge_attr = self.edge_attr(relative_motion(pos, vel, edges, frame))
         roads = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
-        return context + self.transformer_conv(torch.cat([context, roads]), edges, edge_attr)[:a]
+        return context + self.transformer_conv(torch.cat([context, roads]), edges, edge_attr)[:batch.num_agents]
