@@ -20,7 +20,7 @@ def test_relative_motion_is_in_the_receivers_axes_and_units():
     vel = torch.tensor([[0.0, 2.0], [-1.0, 0.0]])  # the receiver moves ahead, the sender to its left
     frame = AgentFrame(origin=pos, cos=torch.tensor([0.0, 1.0]), sin=torch.tensor([1.0, 0.0]),
                        scale=torch.tensor([2.0, 1.0]))
-    got = relative_motion(pos, vel, torch.tensor([[1], [0]]), frame)
+    got = relative_motion(torch.cat([pos, vel], dim=-1), torch.tensor([[1], [0]]), frame)
     # Rotating by -90°: world (x, y) -> (y, -x); then halved.
     want = torch.tensor([[2.0, 0.0, 0.0, 0.5, 1.0, 0.0, -1.0, 0.5]])
     assert torch.allclose(got, want, atol=1e-6)

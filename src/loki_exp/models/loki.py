@@ -242,10 +242,10 @@ ENCODER_INPUTS = 2 + NUM_INTENT_INPUTS + NUM_LANE_FLAGS  # 21
 UNTRAINED_LOGIT = -1.0e4
 
 
-def trainable_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
-    """[C] bool: the classes of a head that are trained and predicted (the paper's scored ones)."""
-    mask = torch.zeros(num_classes, dtype=torch.bool)
-    mask[list(scored)] = True
+def untrained_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
+    """[C] bool: the classes of a head that are never trained nor predicted (all but the paper's scored ones)."""
+    mask = torch.ones(num_classes, dtype=torch.bool)
+    mask[list(scored)] = False
     return mask
 
 
@@ -274,6 +274,39 @@ class CandidateEdges:
 
     index: Tensor  # [2, E] (sender, receiver); receivers are agents
     radius: Tensor  # [E] metres (inf: always kept)
+
+
+@dataclass
+class IntentionRows:
+    """Which of the N decoder nodes run which intention head: fixed over a rollout, so found once."""
+
+    vehicle: Tensor  # [Nv] node indices
+    pedestrian: Tensor  # [Np]
+    vehicle_last_action: Tensor  # [Nv] the last observed action, the persistence prior's row
+    pedestrian_last_action: Tensor  # [Np]
+    vehicle_none: Tensor  # [Np, 8] a pedestrian's vehicle part of ι: one-hot None
+    pedestrian_none: Tensor  # [Nv, 5] a vehicle's pedestrian part of ι
+    zeros: Tensor  # [N, 13]
+
+    @classmethod
+    def of(cls, is_vehicle: Tensor, last_action: Tensor, dtype: torch.dtype) -> IntentionRows:
+        vehicle, pedestrian = is_vehicle.nonzero().squeeze(1), (~is_vehicle).nonzero().squeeze(1)
+        none = lambda index, num, count: F.one_hot(torch.tensor(index, device=is_vehicle.device), num).to(dtype).expand(count, -1)
+        return cls(vehicle, pedestrian, last_action[vehicle], last_action[pedestrian],
+                   none(schema.VEHICLE_NONE, schema.NUM_VEHICLE_INTENTS, pedestrian.numel()),
+                   none(schema.PEDESTRIAN_NONE, schema.NUM_PEDESTRIAN_INTENTS, vehicle.numel()),
+                   torch.zeros(is_vehicle.numel(), NUM_INTENT_INPUTS, dtype=dtype, device=is_vehicle.device))
+
+    def scatter(self, logits: Tensor, rows: Tensor, num_classes: int) -> Tensor:
+        """[rows, T, C] logits of one type -> [N, T, C], the other type's rows at :data:`UNTRAINED_LOGIT`."""
+        full = logits.new_full((self.zeros.shape[0], logits.shape[1], num_classes), UNTRAINED_LOGIT)
+        return full.index_put((rows,), logits)
+
+
+def _oracle_one_hot(labels: Tensor, probabilities: Tensor) -> Tensor:
+    """The oracle's one-hot where its label is known (not :data:`IGNORE_INTENT`), else ``probabilities``."""
+    one_hot = F.one_hot(labels.clamp(0, probabilities.shape[-1] - 1), probabilities.shape[-1]).to(probabilities)
+    return torch.where((labels != schema.IGNORE_INTENT)[:, None], one_hot, probabilities)
 
 
 def oracle_intentions(fut_intent: Tensor, agent_type: Tensor, stride: int) -> Tensor:
@@ -351,9 +384,9 @@ class SceneGraphDecoder(nn.Module):
         self.trajectory_predictor = mlp(trajectory_sizes)
         gru_inputs = 4 + 2 * goal_in_decoder_input + NUM_INTENT_INPUTS * intention_in_state
         self.rnn_future = nn.GRUCell(gru_inputs, state)
-        self.register_buffer("vehicle_trainable", trainable_intent_mask(
+        self.register_buffer("vehicle_untrained", untrained_intent_mask(
             schema.NUM_VEHICLE_INTENTS, schema.VEHICLE_SCORED_INTENTS), persistent=False)
-        self.register_buffer("pedestrian_trainable", trainable_intent_mask(
+        self.register_buffer("pedestrian_untrained", untrained_intent_mask(
             schema.NUM_PEDESTRIAN_INTENTS, schema.PEDESTRIAN_SCORED_INTENTS), persistent=False)
 
     # ------------------------------------------------------------------------------ the graph
@@ -378,47 +411,28 @@ class SceneGraphDecoder(nn.Module):
         recv_k = recv + offsets
         return CandidateEdges(torch.stack([send_k.reshape(-1), recv_k.reshape(-1)]), radius.repeat(k))
 
-    def edge_features(self, pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
-        """MLP(Δp, v_j, v_i, v_j − v_i) from world metres, every vector in the receiver's frame and units."""
-        return self.edge_attr(relative_motion(pos, vel, edges, frame))
-
     # ---------------------------------------------------------------------------- intentions
-    def intention_logits(self, h: Tensor, is_vehicle: Tensor, last_action: Tensor) -> tuple[Tensor, Tensor]:
-        """Each agent's own-type head only (the other type's logits are never read: they are the
-        constant :data:`UNTRAINED_LOGIT`); untrained classes (None, Cut in) get it too.
-        ``last_action`` [N]: the last known observed action (own vocabulary), for the persistence prior."""
-        veh = h.new_full((h.shape[0], schema.NUM_VEHICLE_INTENTS), UNTRAINED_LOGIT)
-        ped = h.new_full((h.shape[0], schema.NUM_PEDESTRIAN_INTENTS), UNTRAINED_LOGIT)
-        rows_v, rows_p = is_vehicle.nonzero().squeeze(1), (~is_vehicle).nonzero().squeeze(1)
-        logits_v = self.vehicle_intention_predictor(h[rows_v])
-        logits_p = self.pedestrian_intention_predictor(h[rows_p])
+    def intention_logits(self, h: Tensor, rows: IntentionRows) -> tuple[Tensor, Tensor]:
+        """Each agent's own-type head only: [vehicle rows, 8] and [pedestrian rows, 5] logits, the
+        untrained classes (None, Cut in) at :data:`UNTRAINED_LOGIT`, never predicted nor fed on."""
+        logits_v = self.vehicle_intention_predictor(h[rows.vehicle])
+        logits_p = self.pedestrian_intention_predictor(h[rows.pedestrian])
         if self.intention_persistence:
-            logits_v = logits_v + self.vehicle_persistence[last_action[rows_v]]
-            logits_p = logits_p + self.pedestrian_persistence[last_action[rows_p]]
-        veh = veh.index_put((rows_v,), logits_v)
-        ped = ped.index_put((rows_p,), logits_p)
-        veh = veh.masked_fill(~self.vehicle_trainable, UNTRAINED_LOGIT)
-        ped = ped.masked_fill(~self.pedestrian_trainable, UNTRAINED_LOGIT)
-        return veh, ped
+            logits_v = logits_v + self.vehicle_persistence[rows.vehicle_last_action]
+            logits_p = logits_p + self.pedestrian_persistence[rows.pedestrian_last_action]
+        return (logits_v.masked_fill(self.vehicle_untrained, UNTRAINED_LOGIT),
+                logits_p.masked_fill(self.pedestrian_untrained, UNTRAINED_LOGIT))
 
     @staticmethod
-    def intention_input(
-        is_vehicle: Tensor, vehicle_logits: Tensor, pedestrian_logits: Tensor, oracle: Tensor | None
-    ) -> Tensor:
-        """ι (13): own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
-        n_veh, n_ped = schema.NUM_VEHICLE_INTENTS, schema.NUM_PEDESTRIAN_INTENTS
-        vehicle_p, pedestrian_p = vehicle_logits.softmax(-1), pedestrian_logits.softmax(-1)
-        one_hot = lambda index, num: F.one_hot(index, num).to(vehicle_p)
-        if oracle is not None:  # labels are in the agent's own vocabulary; clamping only touches the unused part
-            known = (oracle != schema.IGNORE_INTENT)[:, None]
-            label = oracle.clamp(min=0)
-            vehicle_p = torch.where(known, one_hot(label.clamp(max=n_veh - 1), n_veh), vehicle_p)
-            pedestrian_p = torch.where(known, one_hot(label.clamp(max=n_ped - 1), n_ped), pedestrian_p)
-        vehicle_none = one_hot(torch.tensor(schema.VEHICLE_NONE, device=vehicle_p.device), n_veh)
-        pedestrian_none = one_hot(torch.tensor(schema.PEDESTRIAN_NONE, device=vehicle_p.device), n_ped)
-        vehicle_part = torch.where(is_vehicle[:, None], vehicle_p, vehicle_none)
-        pedestrian_part = torch.where(is_vehicle[:, None], pedestrian_none, pedestrian_p)
-        return torch.cat([vehicle_part, pedestrian_part], dim=-1)
+    def intention_input(rows: IntentionRows, logits_v: Tensor, logits_p: Tensor, oracle: Tensor | None) -> Tensor:
+        """ι [N, 13]: own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
+        vehicle_p, pedestrian_p = logits_v.softmax(-1), logits_p.softmax(-1)
+        if oracle is not None:  # labels are in the agent's own vocabulary
+            vehicle_p = _oracle_one_hot(oracle[rows.vehicle], vehicle_p)
+            pedestrian_p = _oracle_one_hot(oracle[rows.pedestrian], pedestrian_p)
+        vehicle_rows = torch.cat([vehicle_p, rows.pedestrian_none], dim=-1)
+        pedestrian_rows = torch.cat([rows.vehicle_none, pedestrian_p], dim=-1)
+        return rows.zeros.index_put((rows.vehicle,), vehicle_rows).index_put((rows.pedestrian,), pedestrian_rows)
 
     # ------------------------------------------------------------------------------- rollout
     def forward(
@@ -445,27 +459,28 @@ class SceneGraphDecoder(nn.Module):
             ConstantVelocity.persisted_action(batch.obs_pedestrian_action, schema.PEDESTRIAN_NONE),
         ).repeat(num_samples)
         oracle = oracle.repeat(num_samples, 1) if oracle is not None else None
-        road_pos = batch.road_pos
-        road_nodes = self.road_node_embedding.expand(road_pos.shape[0], -1)
+        rows = IntentionRows.of(is_vehicle, last_action, h.dtype)
+        road_motion = torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)  # static nodes
+        road_nodes = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
         vel = cv_step  # the observed velocity before the first step
-        zeros_road = torch.zeros_like(road_pos)
         velocities, vehicle_logits, pedestrian_logits = [], [], []
         for k in range(batch.t_fut):
-            node_pos = torch.cat([frame.origin + frame.to_world(pos), road_pos])  # world metres
-            node_vel = torch.cat([frame.to_world(vel), zeros_road])  # metres per frame
+            world = frame.to_world(torch.stack([pos, vel], dim=1))  # [N, (position, velocity), 2] metres
+            motion = torch.cat([torch.cat([frame.origin + world[:, 0], world[:, 1]], dim=-1), road_motion])
             edges = candidates.index
             if self.graph_per_step and edges.shape[1]:
-                send, recv = edges
-                near = (node_pos[send] - node_pos[recv]).norm(dim=-1) <= candidates.radius
+                with torch.no_grad():  # which edges exist is not differentiable
+                    send, recv = edges
+                    near = (motion[send, :2] - motion[recv, :2]).norm(dim=-1) <= candidates.radius
                 edges = edges[:, near]
-            edge_attr = self.edge_features(node_pos, node_vel, edges, frame)
+            edge_attr = self.edge_attr(relative_motion(motion, edges, frame))
             h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
             if self.use_intention:
-                veh, ped = self.intention_logits(h, is_vehicle, last_action)
-                intention = self.intention_input(is_vehicle, veh, ped, oracle[:, k] if oracle is not None else None)
-                vehicle_logits.append(veh)
-                pedestrian_logits.append(ped)
+                logits_v, logits_p = self.intention_logits(h, rows)
+                intention = self.intention_input(rows, logits_v, logits_p, oracle[:, k] if oracle is not None else None)
+                vehicle_logits.append(logits_v)
+                pedestrian_logits.append(logits_p)
             else:
                 intention = h.new_zeros(n, NUM_INTENT_INPUTS)
             vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
@@ -479,8 +494,13 @@ class SceneGraphDecoder(nn.Module):
                 gru_in.append(intention)  # neighbours read it at the next step's message passing
             h = self.rnn_future(torch.cat(gru_in, dim=-1), h)
             velocities.append(vel)
-        stack = lambda xs: torch.stack(xs, dim=1) if xs else None
-        return DecoderOutput(stack(velocities), stack(vehicle_logits), stack(pedestrian_logits))
+        if not self.use_intention:
+            return DecoderOutput(torch.stack(velocities, dim=1), None, None)
+        return DecoderOutput(
+            torch.stack(velocities, dim=1),
+            rows.scatter(torch.stack(vehicle_logits, dim=1), rows.vehicle, schema.NUM_VEHICLE_INTENTS),
+            rows.scatter(torch.stack(pedestrian_logits, dim=1), rows.pedestrian, schema.NUM_PEDESTRIAN_INTENTS),
+        )
 
 
 class LokiModel(ForecastModel):

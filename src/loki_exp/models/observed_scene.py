@@ -26,12 +26,14 @@ from loki_exp.models.agent_graph import observed_edges
 from loki_exp.models.layers import mlp
 
 
-def relative_motion(pos: Tensor, vel: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
-    """[E, 8]: (Δp_ij, v_j, v_i, v_j − v_i) of each edge (sender j, receiver i) from world metres,
-    every vector in the receiver's axes and units (the supplement's edge-attribute input)."""
+def relative_motion(motion: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
+    """[E, 8]: (Δp_ij, v_j, v_i, v_j − v_i) of each edge (sender j, receiver i) from the nodes' world
+    ``motion`` [nodes, 4] (position, velocity; metres), every vector in the receiver's axes and units
+    (the supplement's edge-attribute input)."""
     send, recv = edges
-    v_j, v_i = vel[send], vel[recv]
-    vectors = torch.stack([pos[send] - pos[recv], v_j, v_i, v_j - v_i], dim=1)  # [E, 4, 2]
+    m_j, m_i = motion[send], motion[recv]
+    delta = m_j - m_i  # (Δp, v_j − v_i)
+    vectors = torch.cat([delta[:, :2], m_j[:, 2:], m_i[:, 2:], delta[:, 2:]], dim=-1).view(-1, 4, 2)
     return frame.to_local_at(vectors, recv).flatten(1)
 
 
@@ -49,8 +51,8 @@ class ObservedSceneContext(nn.Module):
         """``context`` [A, hidden] the history encodings, ``step`` [A, 2] each agent's constant-velocity
         displacement per frame in world metres (the decoder's first-step velocity) -> c' [A, hidden]."""
         edges = observed_edges(batch) if use_scene_graph else batch.edge_index_aa.new_zeros(2, 0)
-        pos = torch.cat([batch.last_obs_pos, batch.road_pos])
-        vel = torch.cat([step, torch.zeros_like(batch.road_pos)])
-        edge_attr = self.edge_attr(relative_motion(pos, vel, edges, frame))
+        motion = torch.cat([torch.cat([batch.last_obs_pos, step], dim=-1),
+                            torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)])
+        edge_attr = self.edge_attr(relative_motion(motion, edges, frame))
         roads = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
         return context + self.transformer_conv(torch.cat([context, roads]), edges, edge_attr)[:batch.num_agents]
