@@ -63,3 +63,16 @@ def test_pecnet_gradients_are_bit_identical_across_repeats(two_threads) -> None:
     params = [p for p in model.parameters() if p.requires_grad]
     distinct = len(_grad_digests(lambda: model.loss(batch)["total"], params, 3))
     assert distinct == 1, f"{distinct} different gradients from 3 identical backward passes"
+
+
+def test_loki_gradients_are_bit_identical_across_repeats(two_threads) -> None:
+    """LOKI's decoder gathers edge ends, intention rows and frames at every step (``rows`` too)."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=["+experiment=ours_ic_sg"])
+    torch.manual_seed(0)
+    model = instantiate(cfg.model)
+    batch = make_batch(0, num_scenes=3, num_agents=24)
+    model.train()
+    params = [p for p in model.parameters() if p.requires_grad]
+    distinct = len(_grad_digests(lambda: model.loss(batch)["total"], params, 3))
+    assert distinct == 1, f"{distinct} different gradients from 3 identical backward passes"

@@ -64,7 +64,7 @@ class AgentFrame:
     def to_local_at(self, vec: Tensor, index: Tensor) -> Tensor:
         """World metres [E, ..., 2] into the axes and units of agent ``index`` [E] each (the receiver's)."""
         shape = (-1,) + (1,) * (vec.dim() - 2)
-        cos, sin, scale = (t[index].reshape(shape) for t in (self.cos, self.sin, self.scale))
+        cos, sin, scale = (t.index_select(0, index).reshape(shape) for t in (self.cos, self.sin, self.scale))
         return _rotate(vec, cos, -sin) / scale[..., None]
 
     def rotate_to_world(self, vec: Tensor) -> Tensor:

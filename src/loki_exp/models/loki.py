@@ -230,7 +230,7 @@ from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.goal_selection import kmeans_goals
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import mlp, rows
 from loki_exp.models.observed_scene import ObservedSceneContext, relative_motion
 
 log = logging.getLogger(__name__)
@@ -259,9 +259,9 @@ class DecoderOutput:
 
     def copy(self, index: int, num_agents: int) -> DecoderOutput:
         """The rows of graph copy ``index`` (copies are stacked in blocks of ``num_agents``)."""
-        rows = slice(index * num_agents, (index + 1) * num_agents)
-        pick = lambda x: x[rows] if x is not None else None
-        return DecoderOutput(self.velocity[rows], pick(self.vehicle_logits), pick(self.pedestrian_logits))
+        block = slice(index * num_agents, (index + 1) * num_agents)
+        pick = lambda x: x[block] if x is not None else None
+        return DecoderOutput(self.velocity[block], pick(self.vehicle_logits), pick(self.pedestrian_logits))
 
 
 @dataclass
@@ -297,10 +297,10 @@ class IntentionRows:
                    none(schema.PEDESTRIAN_NONE, schema.NUM_PEDESTRIAN_INTENTS, vehicle.numel()),
                    torch.zeros(is_vehicle.numel(), NUM_INTENT_INPUTS, dtype=dtype, device=is_vehicle.device))
 
-    def scatter(self, logits: Tensor, rows: Tensor, num_classes: int) -> Tensor:
-        """[rows, T, C] logits of one type -> [N, T, C], the other type's rows at :data:`UNTRAINED_LOGIT`."""
+    def scatter(self, logits: Tensor, index: Tensor, num_classes: int) -> Tensor:
+        """[rows ``index`` of one type, T, C] logits -> [N, T, C], the other type's rows at :data:`UNTRAINED_LOGIT`."""
         full = logits.new_full((self.zeros.shape[0], logits.shape[1], num_classes), UNTRAINED_LOGIT)
-        return full.index_put((rows,), logits)
+        return full.index_put((index,), logits)
 
 
 def _oracle_one_hot(labels: Tensor, probabilities: Tensor) -> Tensor:
@@ -412,27 +412,27 @@ class SceneGraphDecoder(nn.Module):
         return CandidateEdges(torch.stack([send_k.reshape(-1), recv_k.reshape(-1)]), radius.repeat(k))
 
     # ---------------------------------------------------------------------------- intentions
-    def intention_logits(self, h: Tensor, rows: IntentionRows) -> tuple[Tensor, Tensor]:
+    def intention_logits(self, h: Tensor, agents: IntentionRows) -> tuple[Tensor, Tensor]:
         """Each agent's own-type head only: [vehicle rows, 8] and [pedestrian rows, 5] logits, the
         untrained classes (None, Cut in) at :data:`UNTRAINED_LOGIT`, never predicted nor fed on."""
-        logits_v = self.vehicle_intention_predictor(h[rows.vehicle])
-        logits_p = self.pedestrian_intention_predictor(h[rows.pedestrian])
+        logits_v = self.vehicle_intention_predictor(rows(h, agents.vehicle))
+        logits_p = self.pedestrian_intention_predictor(rows(h, agents.pedestrian))
         if self.intention_persistence:
-            logits_v = logits_v + self.vehicle_persistence[rows.vehicle_last_action]
-            logits_p = logits_p + self.pedestrian_persistence[rows.pedestrian_last_action]
+            logits_v = logits_v + rows(self.vehicle_persistence, agents.vehicle_last_action)
+            logits_p = logits_p + rows(self.pedestrian_persistence, agents.pedestrian_last_action)
         return (logits_v.masked_fill(self.vehicle_untrained, UNTRAINED_LOGIT),
                 logits_p.masked_fill(self.pedestrian_untrained, UNTRAINED_LOGIT))
 
     @staticmethod
-    def intention_input(rows: IntentionRows, logits_v: Tensor, logits_p: Tensor, oracle: Tensor | None) -> Tensor:
+    def intention_input(agents: IntentionRows, logits_v: Tensor, logits_p: Tensor, oracle: Tensor | None) -> Tensor:
         """ι [N, 13]: own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
         vehicle_p, pedestrian_p = logits_v.softmax(-1), logits_p.softmax(-1)
         if oracle is not None:  # labels are in the agent's own vocabulary
-            vehicle_p = _oracle_one_hot(oracle[rows.vehicle], vehicle_p)
-            pedestrian_p = _oracle_one_hot(oracle[rows.pedestrian], pedestrian_p)
-        vehicle_rows = torch.cat([vehicle_p, rows.pedestrian_none], dim=-1)
-        pedestrian_rows = torch.cat([rows.vehicle_none, pedestrian_p], dim=-1)
-        return rows.zeros.index_put((rows.vehicle,), vehicle_rows).index_put((rows.pedestrian,), pedestrian_rows)
+            vehicle_p = _oracle_one_hot(oracle[agents.vehicle], vehicle_p)
+            pedestrian_p = _oracle_one_hot(oracle[agents.pedestrian], pedestrian_p)
+        vehicle_rows = torch.cat([vehicle_p, agents.pedestrian_none], dim=-1)
+        pedestrian_rows = torch.cat([agents.vehicle_none, pedestrian_p], dim=-1)
+        return agents.zeros.index_put((agents.vehicle,), vehicle_rows).index_put((agents.pedestrian,), pedestrian_rows)
 
     # ------------------------------------------------------------------------------- rollout
     def forward(
@@ -459,7 +459,7 @@ class SceneGraphDecoder(nn.Module):
             ConstantVelocity.persisted_action(batch.obs_pedestrian_action, schema.PEDESTRIAN_NONE),
         ).repeat(num_samples)
         oracle = oracle.repeat(num_samples, 1) if oracle is not None else None
-        rows = IntentionRows.of(is_vehicle, last_action, h.dtype)
+        agents = IntentionRows.of(is_vehicle, last_action, h.dtype)
         road_motion = torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)  # static nodes
         road_nodes = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
@@ -472,13 +472,13 @@ class SceneGraphDecoder(nn.Module):
             if self.graph_per_step and edges.shape[1]:
                 with torch.no_grad():  # which edges exist is not differentiable
                     send, recv = edges
-                    near = (motion[send, :2] - motion[recv, :2]).norm(dim=-1) <= candidates.radius
+                    near = (rows(motion, send) - rows(motion, recv))[:, :2].norm(dim=-1) <= candidates.radius
                 edges = edges[:, near]
             edge_attr = self.edge_attr(relative_motion(motion, edges, frame))
             h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
             if self.use_intention:
-                logits_v, logits_p = self.intention_logits(h, rows)
-                intention = self.intention_input(rows, logits_v, logits_p, oracle[:, k] if oracle is not None else None)
+                logits_v, logits_p = self.intention_logits(h, agents)
+                intention = self.intention_input(agents, logits_v, logits_p, oracle[:, k] if oracle is not None else None)
                 vehicle_logits.append(logits_v)
                 pedestrian_logits.append(logits_p)
             else:
@@ -498,8 +498,8 @@ class SceneGraphDecoder(nn.Module):
             return DecoderOutput(torch.stack(velocities, dim=1), None, None)
         return DecoderOutput(
             torch.stack(velocities, dim=1),
-            rows.scatter(torch.stack(vehicle_logits, dim=1), rows.vehicle, schema.NUM_VEHICLE_INTENTS),
-            rows.scatter(torch.stack(pedestrian_logits, dim=1), rows.pedestrian, schema.NUM_PEDESTRIAN_INTENTS),
+            agents.scatter(torch.stack(vehicle_logits, dim=1), agents.vehicle, schema.NUM_VEHICLE_INTENTS),
+            agents.scatter(torch.stack(pedestrian_logits, dim=1), agents.pedestrian, schema.NUM_PEDESTRIAN_INTENTS),
         )
 
 

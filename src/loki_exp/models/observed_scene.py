@@ -23,7 +23,7 @@ from torch_geometric.nn import TransformerConv
 from loki_exp.data.batch import SceneBatch
 from loki_exp.models.agent_frame import AgentFrame
 from loki_exp.models.agent_graph import observed_edges
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import mlp, rows
 
 
 def relative_motion(motion: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
@@ -31,7 +31,7 @@ def relative_motion(motion: Tensor, edges: Tensor, frame: AgentFrame) -> Tensor:
     ``motion`` [nodes, 4] (position, velocity; metres), every vector in the receiver's axes and units
     (the supplement's edge-attribute input)."""
     send, recv = edges
-    m_j, m_i = motion[send], motion[recv]
+    m_j, m_i = rows(motion, send), rows(motion, recv)
     delta = m_j - m_i  # (Δp, v_j − v_i)
     vectors = torch.cat([delta[:, :2], m_j[:, 2:], m_i[:, 2:], delta[:, 2:]], dim=-1).view(-1, 4, 2)
     return frame.to_local_at(vectors, recv).flatten(1)
