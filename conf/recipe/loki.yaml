@@ -6,6 +6,10 @@
 # epochs, validated at the end (the cosine schedule's last epoch was the best of every 5-epoch
 # validation in three 25-epoch runs; 35 epochs validated once cost 904 s CPU against 849 s for 25
 # validated 5 times, and gave 2.608 / 0.485 m against 2.671 / 0.499 m ADE on vehicles / pedestrians).
+# 50 epochs (seed 42, one thread, validation; `+experiment=ours_ic_sg threads=1 epochs=50 val_every=50
+# test=false`, 2026-12-20): N = 1 2.646 / 0.461 m, N = 20 1.266 / 0.265 m, vehicle intentions 72.9 %,
+# against 35 epochs' 2.725 / 0.456 m, 1.281 / 0.277 m, 75.0 % in the same setting. The same seed on
+# two threads gave 2.580 / 0.457 m (the thread count alone moves vehicles by 5 %), so 35 stays.
 epochs: 35
 val_every: 35  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
 system:
