@@ -6,6 +6,8 @@ import json
 import math
 from pathlib import Path
 
+import torch
+
 from loki_exp import run_record
 from loki_exp.run_record import CheckpointInfo, metrics_record, update_metrics_file
 
@@ -54,3 +56,11 @@ def test_run_clock_sees_real_cpu_work() -> None:
         total += sum(range(10_000))
     record = clock.record()
     assert record["cost/cpu_s"] >= 0.2 and record["cost/wall_s"] >= 0.1
+
+
+def test_machine_names_the_cpu_its_vector_kernels_and_torch() -> None:
+    described = run_record.machine()
+    assert set(described) == {"cpu", "cpu_capability", "torch"}
+    assert described["torch"] == torch.__version__
+    assert described["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert described["cpu"]  # a non-empty name (the model name of /proc/cpuinfo on Linux)

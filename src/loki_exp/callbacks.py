@@ -24,7 +24,7 @@ from rich.table import Table
 from loki_exp.data.batch import SceneBatch
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
-from loki_exp.run_record import RunClock, write_run_record
+from loki_exp.run_record import RunClock, machine, write_run_record
 from loki_exp.viz import plot_scene
 
 log = logging.getLogger(__name__)
@@ -50,7 +50,8 @@ class MetricsJsonWriter(Callback):
     def write(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         """The record of :func:`~loki_exp.run_record.metrics_record`, merged into the file."""
         if trainer.is_global_zero:
-            write_run_record(self.path, self.identity, pl_module.results, trainer, self.clock.record())
+            write_run_record(self.path, self.identity, pl_module.results, trainer,
+                             {**self.clock.record(), "machine": machine()})
             log.info("wrote %s", self.path)
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:

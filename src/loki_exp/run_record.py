@@ -7,7 +7,10 @@ the file's layout has one owner. Keys (see docs/running.md): the identity of
 a best checkpoint is known, ``best_checkpoint`` (relative to the run folder) and
 ``best/<monitored metric>``; for a training run, its cost so far (:class:`RunClock`: ``cost/wall_s``,
 ``cost/cpu_s``, ``cost/peak_rss_mb``, and ``cost/threads``, the torch threads it ran on), so that a
-sweep's cost is the sum over its runs' files however many launches (resumes) it took.
+sweep's cost is the sum over its runs' files however many launches (resumes) it took; and
+``machine`` (:func:`machine`), because the last digits of a trained model's numbers depend on the CPU
+it ran on: the same commit, seed and thread count reproduce bit for bit on one machine and moved by
+up to 1 % on another (docs/running.md, "Reproducing a number").
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
 import resource
 import time
 from dataclasses import dataclass
@@ -69,6 +73,18 @@ class RunClock:
                 "cost/cpu_s": round(self.cpu_seconds() - self.cpu_start, 1),
                 "cost/peak_rss_mb": round(peak_kb / 1024.0, 1),
                 "cost/threads": torch.get_num_threads()}
+
+
+def machine() -> dict[str, str]:
+    """What a run's floating-point results depend on besides its config: the CPU model, the vector
+    instructions torch's kernels use on it, and the torch build."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            cpu = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "cpu_capability": torch.backends.cpu.get_cpu_capability(), "torch": torch.__version__}
 
 
 def metrics_record(identity: Mapping[str, Any], results: Mapping[str, Mapping[str, Any]],
