@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- threads=1
+- epochs=50
+- val_every=50
+- test=false

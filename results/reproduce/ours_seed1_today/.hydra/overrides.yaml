@@ -1,0 +1,2 @@
+- +experiment=ours
+- seed=1
