@@ -297,10 +297,9 @@ class IntentionRows:
                    none(schema.PEDESTRIAN_NONE, schema.NUM_PEDESTRIAN_INTENTS, vehicle.numel()),
                    torch.zeros(is_vehicle.numel(), NUM_INTENT_INPUTS, dtype=dtype, device=is_vehicle.device))
 
-    def scatter(self, logits: Tensor, index: Tensor, num_classes: int) -> Tensor:
+    def scatter(self, logits: Tensor, index: Tensor) -> Tensor:
         """[rows ``index`` of one type, T, C] logits -> [N, T, C], the other type's rows at :data:`UNTRAINED_LOGIT`."""
-        full = logits.new_full((self.zeros.shape[0], logits.shape[1], num_classes), UNTRAINED_LOGIT)
-        return full.index_put((index,), logits)
+        return logits.new_full((self.zeros.shape[0], *logits.shape[1:]), UNTRAINED_LOGIT).index_put((index,), logits)
 
 
 def _oracle_one_hot(labels: Tensor, probabilities: Tensor) -> Tensor:
@@ -428,8 +427,8 @@ class SceneGraphDecoder(nn.Module):
         """ι [N, 13]: own-type probabilities (or the oracle's one-hot), the other type's part one-hot None."""
         vehicle_p, pedestrian_p = logits_v.softmax(-1), logits_p.softmax(-1)
         if oracle is not None:  # labels are in the agent's own vocabulary
-            vehicle_p = _oracle_one_hot(oracle[agents.vehicle], vehicle_p)
-            pedestrian_p = _oracle_one_hot(oracle[agents.pedestrian], pedestrian_p)
+            vehicle_p = _oracle_one_hot(rows(oracle, agents.vehicle), vehicle_p)
+            pedestrian_p = _oracle_one_hot(rows(oracle, agents.pedestrian), pedestrian_p)
         vehicle_rows = torch.cat([vehicle_p, agents.pedestrian_none], dim=-1)
         pedestrian_rows = torch.cat([agents.vehicle_none, pedestrian_p], dim=-1)
         return agents.zeros.index_put((agents.vehicle,), vehicle_rows).index_put((agents.pedestrian,), pedestrian_rows)
@@ -498,8 +497,8 @@ class SceneGraphDecoder(nn.Module):
             return DecoderOutput(torch.stack(velocities, dim=1), None, None)
         return DecoderOutput(
             torch.stack(velocities, dim=1),
-            agents.scatter(torch.stack(vehicle_logits, dim=1), agents.vehicle, schema.NUM_VEHICLE_INTENTS),
-            agents.scatter(torch.stack(pedestrian_logits, dim=1), agents.pedestrian, schema.NUM_PEDESTRIAN_INTENTS),
+            agents.scatter(torch.stack(vehicle_logits, dim=1), agents.vehicle),
+            agents.scatter(torch.stack(pedestrian_logits, dim=1), agents.pedestrian),
         )
 
 
