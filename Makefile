@@ -43,10 +43,11 @@ bundle:  ## bundle a finished run's model into the package (RUN=run folder)
 	$(if $(RUN),,$(error RUN= a finished run folder is needed, e.g. make bundle RUN=outputs/ours_ic_sg/DATE))
 	$(PY) -m loki_exp.predict bundle $(RUN)
 
-bench:  ## speed benchmarks that print their figures (FLOPs, fractions of a matmul peak, where a step's time goes; issue 13)
+bench:  ## speed benchmarks that print their figures (FLOPs, fractions of a matmul peak, where a step's time goes, two cores two ways; issue 13)
 	$(PY) benchmarks/throughput.py
 	$(PY) benchmarks/flops.py
 	$(PY) benchmarks/op_times.py
+	$(PY) benchmarks/two_cores.py
 
 clean:
 	rm -rf outputs multirun results_out .pytest_cache

@@ -1,4 +1,4 @@
-"""The speed benchmarks' own arithmetic (benchmarks/op_times.py), and that the script runs end to end."""
+"""The speed benchmarks' own arithmetic (benchmarks/op_times.py), and that the scripts run end to end."""
 
 from __future__ import annotations
 
@@ -32,3 +32,17 @@ def test_op_times_reports_every_phase(monkeypatch, capsys):
     for phase in ("== forward (loss):", "== backward:", "== Adam step:", "== matmuls:"):
         assert phase in out
     assert "% of peak" in out
+
+
+def test_two_cores_reports_both_ways_against_one_thread(monkeypatch, capsys):
+    import two_cores
+
+    monkeypatch.setattr(sys, "argv", ["two_cores.py", "--batch-size", "2", "--agents", "4", "--seconds", "0.2",
+                                      "--rounds", "1"])
+    two_cores.main()
+    out = capsys.readouterr().out
+    round_line = next(line for line in out.splitlines() if line.strip().startswith("round 1:"))
+    assert all(name in round_line for name in two_cores.SETUPS)
+    median = next(line for line in out.splitlines() if "median against one thread" in line)
+    ratios = [float(part.split()[-2]) for part in median.split(":", 1)[1].split(";")]
+    assert len(ratios) == 2 and all(r > 0 for r in ratios)

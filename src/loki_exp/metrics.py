@@ -158,6 +158,19 @@ class TrajectoryErrors(Metric):
         return out
 
 
+def scored_intention_frames(logits: Tensor, batch: SceneBatch, type_code: int,
+                            scored_class: Tensor) -> tuple[Tensor, Tensor]:
+    """(prediction, frames) [A, T] each for one agent type and one sample's ``logits`` [A, T, C]:
+    the predicted class among the scored ones (``scored_class`` [C] bool), and the frames intention
+    accuracy counts (a scored ground-truth class, a valid future step, a scored agent of the type)."""
+    c = logits.shape[-1]
+    pred = logits.masked_fill(~scored_class, float("-inf")).argmax(-1)
+    gt = batch.fut_intent
+    gt_scored = (gt >= 0) & (gt < c) & scored_class[gt.clamp(0, c - 1)]
+    frame = gt_scored & batch.fut_valid & (scored_agents(batch) & (batch.agent_type == type_code))[:, None]
+    return pred, frame
+
+
 class IntentionAccuracy(Metric):
     """Frame-wise intention accuracy, balanced accuracy, accuracy per step and confusion matrix of one type.
 
@@ -196,14 +209,8 @@ class IntentionAccuracy(Metric):
         if c != self.num_classes:
             raise ValueError(f"{self.agent_type} intention logits have {c} classes, expected {self.num_classes}")
         chosen = logits.gather(0, sample_index[None, :, None, None].expand(1, a, t, c)).squeeze(0)
-        pred = chosen.masked_fill(~self.scored_class, float("-inf")).argmax(-1)  # [A, T], a scored class
+        pred, frame = scored_intention_frames(chosen, batch, self.type_code, self.scored_class)
         gt = batch.fut_intent
-        gt_known = (gt >= 0) & (gt < c)
-        gt_scored = gt_known & self.scored_class[gt.clamp(0, c - 1)]
-        frame = (
-            gt_scored & batch.fut_valid
-            & (scored_agents(batch) & (batch.agent_type == self.type_code))[:, None]
-        )
         pairs = gt[frame] * c + pred[frame]
         self.confusion += torch.bincount(pairs, minlength=c * c).reshape(c, c).to(torch.float64)
         correct = (pred == gt) & frame

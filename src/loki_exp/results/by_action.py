@@ -1,0 +1,134 @@
+"""``python -m loki_exp.results.by_action RUN_DIR [--stage val]``: where a trained run wins or loses
+against the constant-velocity / action-persistence reference, by each agent's last observed action.
+
+A table's row (vehicle ADE, vehicle intention accuracy) sums agents whose futures are of different
+kinds: a car waiting at a red light, one cruising, one turning. This splits a run's N = 1 figures
+(z = 0) and the reference's on the same agents by agent type and last observed action (the class
+persistence predicts), and gives each group's share of the type's gap to the reference, so that a
+diagnosis can say which agents a change should help. Intention figures count the frames
+:class:`~loki_exp.metrics.IntentionAccuracy` counts (every scored agent of the type); ADE figures the
+agents of the type's ADE category (pedestrians; vehicles that move, the tables' ``vehicle`` row).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+import torch
+
+from loki_exp.cli import run_command
+from loki_exp.data import schema
+from loki_exp.data.batch import SceneBatch, SceneSample
+from loki_exp.evaluate import load_trained
+from loki_exp.metrics import sample_errors, scored_agents, scored_intention_frames
+from loki_exp.models.base import ForecastModel
+from loki_exp.models.cv import ConstantVelocity
+
+#: Per agent type: (name, type code, intention vocabulary, None class, scored classes, ADE category).
+TYPES = (
+    ("vehicle", schema.VEHICLE, schema.VEHICLE_INTENTS, schema.VEHICLE_NONE, schema.VEHICLE_SCORED_INTENTS, "vehicle"),
+    ("pedestrian", schema.PEDESTRIAN, schema.PEDESTRIAN_INTENTS, schema.PEDESTRIAN_NONE,
+     schema.PEDESTRIAN_SCORED_INTENTS, "pedestrian"),
+)
+
+
+def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
+               collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int) -> pd.DataFrame:
+    """One row per scored agent: type, last observed action, whether its ADE is scored (its type's
+    category), both N = 1 ADEs, and both predictors' correct intention frames out of its frames."""
+    parts = []
+    for start in range(0, len(samples), batch_size):
+        batch = collate(list(samples[start:start + batch_size]))
+        with torch.no_grad():
+            forecasts = model.predict(batch, 1), reference.predict(batch, 1)
+        ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
+        for name, code, vocabulary, none, scored, category in TYPES:
+            agents = scored_agents(batch) & (batch.agent_type == code)
+            if not agents.any():
+                continue
+            observed = batch.obs_vehicle_action if code == schema.VEHICLE else batch.obs_pedestrian_action
+            last = ConstantVelocity.persisted_action(observed, none)
+            scored_class = torch.zeros(len(vocabulary), dtype=torch.bool)
+            scored_class[list(scored)] = True
+            correct = []
+            for forecast in forecasts:
+                logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
+                if logits is None:
+                    raise ValueError(f"{type(model).__name__} predicts no intentions: nothing to split by action")
+                pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
+                correct.append(((pred == batch.fut_intent) & frame).sum(1))
+            parts.append(pd.DataFrame({
+                "type": name,
+                "last_action": np.asarray(vocabulary)[last[agents].numpy()],
+                "ade_scored": batch.category[agents, schema.CATEGORIES.index(category)].numpy(),
+                "model_ade": ades[0][agents].numpy(), "reference_ade": ades[1][agents].numpy(),
+                "model_correct": correct[0][agents].numpy(), "reference_correct": correct[1][agents].numpy(),
+                "frames": frame[agents].sum(1).numpy(),
+            }))
+    return pd.concat(parts, ignore_index=True)
+
+
+def summarise(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per (type, last action) and per type (``all``): intention accuracy of both and the group's
+    share of the type's net frame difference; ADE of both over the ADE-scored agents, their ratio,
+    and the group's share of the type's summed ADE difference."""
+    out = []
+    for name, typed in rows.groupby("type", sort=False):
+        frame_gap = (typed["model_correct"] - typed["reference_correct"]).sum()
+        scored = typed[typed["ade_scored"]]
+        ade_gap = (scored["model_ade"] - scored["reference_ade"]).sum()
+        groups = [(action, group) for action, group in typed.groupby("last_action", sort=True)] + [("all", typed)]
+        for action, group in groups:
+            frames = group["frames"].sum()
+            ade = group[group["ade_scored"]]
+            out.append({
+                "type": name, "last observed action": action, "agents": len(group), "frames": int(frames),
+                "intent acc model": group["model_correct"].sum() / frames if frames else np.nan,
+                "intent acc reference": group["reference_correct"].sum() / frames if frames else np.nan,
+                "share of frame gap": (group["model_correct"] - group["reference_correct"]).sum() / frame_gap
+                if frame_gap else np.nan,
+                "ADE agents": len(ade),
+                "ADE model": ade["model_ade"].mean() if len(ade) else np.nan,
+                "ADE reference": ade["reference_ade"].mean() if len(ade) else np.nan,
+                "ADE ratio": ade["model_ade"].sum() / ade["reference_ade"].sum() if len(ade) else np.nan,
+                "share of ADE gap": (ade["model_ade"] - ade["reference_ade"]).sum() / ade_gap if ade_gap else np.nan,
+            })
+    return pd.DataFrame(out)
+
+
+def by_action(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1,
+              k_pedestrian: int = 5) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
+    run = load_trained(run_dir, which)
+    run.datamodule.setup(stage)
+    rows = agent_rows(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
+                      run.datamodule.collate, run.datamodule.eval_batch_size)
+    return summarise(rows)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.by_action", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
+    parser.add_argument("--stage", choices=("test", "val", "train"), default="test")
+    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
+    parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
+    args = parser.parse_args(argv)
+
+    def report() -> None:
+        table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian)
+        print(table.to_markdown(index=False, floatfmt=".3f"))
+        if args.out:
+            table.to_csv(args.out, index=False)
+
+    return run_command(report)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""A run against the reference split by last observed action (loki_exp.results.by_action)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+import torch.nn.functional as F
+
+from loki_exp.data import schema
+from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
+from loki_exp.models.base import ForecastModel
+from loki_exp.models.cv import ConstantVelocity
+from loki_exp.results.by_action import agent_rows, main, summarise
+from predict_support import finish_tiny_run
+from scenes import make_scene
+
+
+class ShiftedTruthAlwaysMoving(ForecastModel):
+    """The ground truth moved by (3, 4) m (an ADE of exactly 5 m); intention ``Moving`` everywhere."""
+
+    def loss(self, batch: SceneBatch) -> dict[str, torch.Tensor]:
+        return {"total": batch.obs_pos.new_zeros(())}
+
+    def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
+        traj = (batch.fut_pos + torch.tensor([3.0, 4.0]))[None].repeat(num_samples, 1, 1, 1)
+        moving = lambda classes: F.one_hot(torch.zeros(batch.num_agents, batch.t_fut, dtype=torch.long), classes)
+        return Forecast(traj=traj, vehicle_intent_logits=moving(schema.NUM_VEHICLE_INTENTS)[None].float(),
+                        pedestrian_intent_logits=moving(schema.NUM_PEDESTRIAN_INTENTS)[None].float())
+
+
+def test_groups_by_last_action_with_known_accuracies_and_errors():
+    rng = np.random.default_rng(5)
+    samples = [make_scene(rng, num_agents=9, scenario=f"s{i}") for i in range(4)]
+    collate = lambda chunk: collate_scenes(chunk, agent_radius=20.0, road_radius=35.0)
+    rows = agent_rows(ShiftedTruthAlwaysMoving(), ConstantVelocity(1, 5), samples, collate, batch_size=3)
+    batch = collate(samples)
+    assert len(rows) == batch.num_agents  # every agent of the hand-made scenes is a scored target
+    assert np.allclose(rows["model_ade"], 5.0)
+    # the scenes' actions never change, so persistence is right on every frame; "Moving" is right
+    # exactly on the agents whose action is Moving (the turning vehicles' Turn left / right are not)
+    assert (rows["reference_correct"] == rows["frames"]).all()
+    moving = rows["last_action"] == "Moving"
+    assert (rows.loc[moving, "model_correct"] == rows.loc[moving, "frames"]).all()
+    assert (rows.loc[~moving, "model_correct"] == 0).all() and (~moving).any()
+    table = summarise(rows).set_index(["type", "last observed action"])
+    assert table.loc[("vehicle", "Moving"), "intent acc model"] == 1.0
+    assert table.loc[("vehicle", "all"), "intent acc reference"] == 1.0
+    vehicles = rows[rows["type"] == "vehicle"]
+    assert table.loc[("vehicle", "all"), "intent acc model"] == pytest.approx(
+        vehicles["model_correct"].sum() / vehicles["frames"].sum())
+    # the turning vehicles hold the whole frame gap
+    turning = [a for a in table.loc["vehicle"].index if a.startswith("Turn")]
+    assert table.loc[[("vehicle", a) for a in turning], "share of frame gap"].sum() == pytest.approx(1.0)
+
+
+def test_summary_of_hand_made_rows():
+    rows = pd.DataFrame({
+        "type": ["vehicle"] * 3, "last_action": ["Stopped", "Stopped", "Moving"],
+        "ade_scored": [True, False, True],
+        "model_ade": [1.0, 9.0, 2.0], "reference_ade": [2.0, 9.0, 6.0],
+        "model_correct": [5, 0, 10], "reference_correct": [10, 10, 10], "frames": [10, 10, 10],
+    })
+    table = summarise(rows).set_index("last observed action")
+    assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
+    assert table.loc["Stopped", "share of frame gap"] == 1.0 and table.loc["Moving", "share of frame gap"] == 0.0
+    assert table.loc["Stopped", "ADE agents"] == 1 and table.loc["Stopped", "ADE ratio"] == 0.5  # the unscored one left out
+    assert table.loc["all", "ADE ratio"] == pytest.approx(3.0 / 8.0)
+    assert table.loc["Moving", "share of ADE gap"] == pytest.approx(4.0 / 5.0)
+
+
+def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):
+    run_dir = finish_tiny_run(tmp_path / "tiny")
+    assert main([str(run_dir), "--out", str(tmp_path / "by_action.csv")]) == 0
+    table = pd.read_csv(tmp_path / "by_action.csv").set_index(["type", "last observed action"])
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    for kind in ("vehicle", "pedestrian"):
+        assert table.loc[(kind, "all"), "intent acc model"] == pytest.approx(metrics[f"test/N1/intent_acc/{kind}"])
+    assert table.loc[("pedestrian", "all"), "ADE model"] == pytest.approx(metrics["test/N1/ADE/pedestrian"], rel=1e-5)
