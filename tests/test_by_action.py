@@ -41,6 +41,7 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     batch = collate(samples)
     assert len(rows) == batch.num_agents  # every agent of the hand-made scenes is a scored target
     assert np.allclose(rows["model_ade"], 5.0)
+    assert not rows["truth_stays"].any() and not rows["reference_stays"].any()  # everyone walks or drives >= 4 m
     # the scenes' actions never change, so persistence is right on every frame; "Moving" is right
     # exactly on the agents whose action is Moving (the turning vehicles' Turn left / right are not)
     assert (rows["reference_correct"] == rows["frames"]).all()
@@ -64,6 +65,7 @@ def test_summary_of_hand_made_rows():
         "ade_scored": [True, False, True],
         "model_ade": [1.0, 9.0, 2.0], "reference_ade": [2.0, 9.0, 6.0],
         "model_correct": [5, 0, 10], "reference_correct": [10, 10, 10], "frames": [10, 10, 10],
+        "truth_stays": [True, True, False], "model_stays": [False, True, False], "reference_stays": [True, True, True],
     })
     table = summarise(rows).set_index("last observed action")
     assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
@@ -71,6 +73,7 @@ def test_summary_of_hand_made_rows():
     assert table.loc["Stopped", "ADE agents"] == 1 and table.loc["Stopped", "ADE ratio"] == 0.5  # the unscored one left out
     assert table.loc["all", "ADE ratio"] == pytest.approx(3.0 / 8.0)
     assert table.loc["Moving", "share of ADE gap"] == pytest.approx(4.0 / 5.0)
+    assert table.loc["Stopped", ["stays truth", "stays model", "stays reference"]].tolist() == [1.0, 0.5, 1.0]
 
 
 def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):

@@ -37,16 +37,23 @@ TYPES = (
 )
 
 
+#: Metres: an agent whose endpoint lies closer than this to its last observed position stays (the
+#: windows' ``moving_min_distance``).
+STAY_DISTANCE = 1.0
+
+
 def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
                collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int) -> pd.DataFrame:
     """One row per scored agent: type, last observed action, whether its ADE is scored (its type's
-    category), both N = 1 ADEs, and both predictors' correct intention frames out of its frames."""
+    category), both N = 1 ADEs, both predictors' correct intention frames out of its frames, and
+    whether the truth, the model and the reference end within :data:`STAY_DISTANCE` of the start."""
     parts = []
     for start in range(0, len(samples), batch_size):
         batch = collate(list(samples[start:start + batch_size]))
         with torch.no_grad():
             forecasts = model.predict(batch, 1), reference.predict(batch, 1)
         ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
+        travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
         for name, code, vocabulary, none, scored, category in TYPES:
             agents = scored_agents(batch) & (batch.agent_type == code)
             if not agents.any():
@@ -69,6 +76,8 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                 "model_ade": ades[0][agents].numpy(), "reference_ade": ades[1][agents].numpy(),
                 "model_correct": correct[0][agents].numpy(), "reference_correct": correct[1][agents].numpy(),
                 "frames": frame[agents].sum(1).numpy(),
+                **{f"{who}_stays": (distance[agents] < STAY_DISTANCE).numpy()
+                   for who, distance in zip(("truth", "model", "reference"), travel)},
             }))
     return pd.concat(parts, ignore_index=True)
 
@@ -76,7 +85,8 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     """Per (type, last action) and per type (``all``): intention accuracy of both and the group's
     share of the type's net frame difference; ADE of both over the ADE-scored agents, their ratio,
-    and the group's share of the type's summed ADE difference."""
+    and the group's share of the type's summed ADE difference; the fraction of agents that stay
+    (truth, model, reference)."""
     out = []
     for name, typed in rows.groupby("type", sort=False):
         frame_gap = (typed["model_correct"] - typed["reference_correct"]).sum()
@@ -97,6 +107,7 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
                 "ADE reference": ade["reference_ade"].mean() if len(ade) else np.nan,
                 "ADE ratio": ade["model_ade"].sum() / ade["reference_ade"].sum() if len(ade) else np.nan,
                 "share of ADE gap": (ade["model_ade"] - ade["reference_ade"]).sum() / ade_gap if ade_gap else np.nan,
+                **{f"stays {who}": group[f"{who}_stays"].mean() for who in ("truth", "model", "reference")},
             })
     return pd.DataFrame(out)
 
