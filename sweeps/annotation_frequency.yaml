@@ -18,10 +18,13 @@ threads: 1
 trainer:
   num_sanity_val_steps: 0
 # The committed runs (results/runs/annotation_frequency/cpu-2026-12-18) were made before the LOKI
-# default became 8 (conf/model/loki.yaml); pinned to their value so that they are this config's
-# results. Remove the pin when the sweep is rerun.
+# pedestrians' default became 8 and the vehicles' 3 (conf/model/loki.yaml); pinned to their values
+# so that they are this config's results. The rerun at k = 8 for pedestrians (sweeps/README.md,
+# sixth session, `model.cv_k_pedestrian=8` on the command line) keeps the vehicles' 1. Remove the
+# pins when the sweep is rerun at the defaults.
 model:
   cv_k_pedestrian: 5
+  cv_k_vehicle: 1
 
 hydra:
   mode: MULTIRUN

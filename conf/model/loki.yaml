@@ -36,7 +36,7 @@ frame_min_speed: 1.0  # m/s: slower agents take their box heading instead of the
 residual_velocity: true  # the trajectory head predicts a correction to the constant-velocity step
 residual_base: cv  # that step: cv (constant velocity) | goal ((G - p) / steps left: straight for the goal)
 goal_relative_to_cv: true  # the CVAE models the endpoint minus the constant-velocity endpoint
-cv_k_vehicle: 1  # constant-velocity reference inside the model: velocities averaged (vehicles)
+cv_k_vehicle: 3  # constant-velocity base inside the model: velocities averaged (vehicles: 3 chosen on validation over 1, two seeds)
 cv_k_pedestrian: 8  # (pedestrians: 8 chosen on validation over the reference's 5, three seeds; models.loki docstring)
 # Paper-fidelity switches (issue 9): true = the paper's behaviour unless stated.
 graph_per_step: true  # rebuild the radius graph at every future step from the predicted positions

@@ -43,6 +43,18 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   seed 2 (with ``scene_context: decoder``, below) 0.490 against 0.473 m on pedestrians. Pedestrians
   gain 3-7 % at N = 1 in every seed; vehicles move by less than their seed spread. (Disclosure:
   constant velocity's test figures for k = 5 / 8 / 12 were seen before this validation check.)
+  The vehicles' base averages ``cv_k_vehicle`` = 3 velocities (the reference keeps k = 1, its best
+  on moving vehicles). Why: with k = 1 a resting car's base is the difference of two positions with
+  3 cm annotation noise each, about 1 m in 5 s; of the validation cars last seen stopped 72.6 %
+  end within 1 m, the k = 1 model's z = 0 forecast only 22 % of them (parked cars 42 % against
+  100 %; ``python -m loki_exp.results.by_action RUN --stage val``). With k = 3, 43 % and 84 %. The
+  main job's recipe, one thread, validation, k = 1 against k = 3, vehicles N = 1 ADE / N = 20
+  minADE, pedestrians N = 20, vehicle intention accuracy / balanced accuracy: seed 42 2.725 / 1.281,
+  0.277, 75.0 / 54.8 % against **2.547 / 1.145**, 0.267, 73.2 / 61.2 %; seed 1 2.699 / 1.221,
+  0.281, 73.6 / 59.3 % against **2.554 / 1.175**, 0.278, 76.1 / 61.2 % (lane changes 2.80-3.06
+  against 2.36-2.49 m at N = 1). Vehicles gain 5-7 % at N = 1 in both seeds; the intentions move
+  within their seed spread (the resting cars' intention gap stays: 55.9 % of their frames against
+  persistence's 74.4 %). k = 2 and 5 were not tried.
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper:
   none): c_i reads the last observed frame's scene graph once, c' = c + TransformerConv(c, e).
   Why: a pedestrian's constant-velocity endpoint error is 0.5 m or less for 66 % of validation
