@@ -63,7 +63,7 @@ model:
   residual_velocity: true
   residual_base: cv
   goal_relative_to_cv: true
-  cv_k_vehicle: 1
+  cv_k_vehicle: 3
   cv_k_pedestrian: 8
   graph_per_step: true
   goal_in_decoder_input: true

@@ -1,0 +1,4 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=1
+- model.cv_k_vehicle=3

@@ -1,0 +1,3 @@
+- +experiment=ours_ic_sg
+- threads=1
+- model.cv_k_vehicle=3

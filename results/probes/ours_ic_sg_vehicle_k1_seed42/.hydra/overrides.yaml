@@ -1,0 +1,2 @@
+- +experiment=ours_ic_sg
+- threads=1
