@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import logging
 import sys
+from pathlib import Path
 from typing import Callable
+
+import pandas as pd
 
 LOG_FORMAT = "[%(levelname)s] %(name)s: %(message)s"
 
@@ -22,3 +25,10 @@ def run_command(action: Callable[[], None], level: int = logging.INFO) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def print_table(table: pd.DataFrame, out: Path | None = None) -> None:
+    """A result table as Markdown on stdout (3 decimals) and, with ``out``, also as CSV."""
+    print(table.to_markdown(index=False, floatfmt=".3f"))
+    if out:
+        table.to_csv(out, index=False)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from loki_exp.cli import run_command
+from loki_exp.cli import print_table, run_command
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
@@ -134,9 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def report() -> None:
         table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian)
-        print(table.to_markdown(index=False, floatfmt=".3f"))
-        if args.out:
-            table.to_csv(args.out, index=False)
+        print_table(table, args.out)
 
     return run_command(report)
 

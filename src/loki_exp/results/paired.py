@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from loki_exp.cli import run_command
+from loki_exp.cli import print_table, run_command
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
 from loki_exp.metrics import GROUPS, category_masks, sample_errors, scored_agents
@@ -130,9 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def report() -> None:
         table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
                               args.resamples, args.level, args.samples, args.against)
-        print(table.to_markdown(index=False, floatfmt=".3f"))
-        if args.out:
-            table.to_csv(args.out, index=False)
+        print_table(table, args.out)
 
     return run_command(report)
 
