@@ -17,13 +17,11 @@ threads: 1
 # N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
 trainer:
   num_sanity_val_steps: 0
-# The committed runs (results/runs/annotation_frequency/cpu-2026-12-18) were made before the LOKI
-# pedestrians' default became 8 and the vehicles' 3 (conf/model/loki.yaml); pinned to their values
-# so that they are this config's results. The rerun at k = 8 for pedestrians (sweeps/README.md,
-# sixth session, `model.cv_k_pedestrian=8` on the command line) keeps the vehicles' 1. Remove the
-# pins when the sweep is rerun at the defaults.
+# The committed runs (results/runs/annotation_frequency/cpu-2026-12-20-{a,b,c,d}) were made when the
+# LOKI vehicles' base averaged 1 velocity (conf/model/loki.yaml cv_k_vehicle, 3 since 2026-12-20);
+# pinned to it so that they are this config's results (the pedestrians' base is the default 8).
+# Remove the pin when the sweep is rerun at the default.
 model:
-  cv_k_pedestrian: 5
   cv_k_vehicle: 1
 
 hydra:

@@ -242,3 +242,12 @@ def test_a_seed_run_twice_counts_once_and_the_finished_run_wins(tmp_path: Path) 
     runs = load_runs([tmp_path])
     assert len(runs) == 1 and runs.iloc[0]["run"] == "b/ours_s1"
     assert tables.trajectory_table(runs, 1)["mean"].iloc[0] == 3.0
+
+
+def test_a_resumed_run_has_the_settings_of_an_uninterrupted_one():
+    from loki_exp.results.collect import run_settings
+
+    plain = run_settings(["+experiment=ours_ic_oracle", "model.cv_k_pedestrian=8", "seed=1"])
+    assert plain == "model.cv_k_pedestrian=8"
+    assert run_settings(["+experiment=ours_ic_oracle", "model.cv_k_pedestrian=8", "seed=1", "ckpt_path=last"]) == plain
+    assert run_settings(["ckpt_path=/elsewhere/best.ckpt"]) == "ckpt_path=/elsewhere/best.ckpt"  # another model's weights

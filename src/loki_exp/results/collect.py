@@ -25,6 +25,9 @@ COMPLETE, INCOMPLETE = "complete", "incomplete"
 TABLE_KEYS = ("seed", "+experiment", "experiment", "data.split", "model.oracle_intention_hz")
 #: Overrides that change what a run logs or shows, not what it trains or measures.
 PRESENTATION_KEYS = ("logger", "callbacks.progress_bar", "callbacks.bev_plots", "callbacks.summary_table")
+#: Overrides that say where a run continues from, not what it trains: a resumed run ends
+#: bit-identical to an uninterrupted one (tests/test_resume.py), so a sweep resumed with them is one setting.
+RESUME_OVERRIDES = ("ckpt_path=last",)
 #: Row columns that are not metrics (the rest of a row is metric keys).
 ROW_KEYS = ("run", "run_dir", "status", "error", "overrides", "settings", "split", "oracle_intention_hz")
 _NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS)
@@ -101,7 +104,8 @@ def read_run(path: Path, root: Path | None = None) -> dict[str, Any]:
 
 def run_settings(overrides: Iterable[str]) -> str:
     """The command-line overrides that change a method (all but seeds, table columns, logging)."""
-    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in _NOT_SETTINGS and not o.startswith("hydra.")]
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in _NOT_SETTINGS and not o.startswith("hydra.")
+            and o not in RESUME_OVERRIDES]
     return " ".join(sorted(kept))
 
 

@@ -1,3 +1,0 @@
-- +experiment=ours_ic_oracle
-- model.oracle_intention_hz=1.0
-- seed=3

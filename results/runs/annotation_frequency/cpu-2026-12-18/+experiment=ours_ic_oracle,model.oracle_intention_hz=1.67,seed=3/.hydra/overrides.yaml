@@ -1,3 +1,0 @@
-- +experiment=ours_ic_oracle
-- model.oracle_intention_hz=1.67
-- seed=3
