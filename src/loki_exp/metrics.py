@@ -158,6 +158,13 @@ class TrajectoryErrors(Metric):
         return out
 
 
+def scored_class_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
+    """[C] bool: the classes a head's accuracy is scored on (the paper's confusion-matrix classes)."""
+    mask = torch.zeros(num_classes, dtype=torch.bool)
+    mask[list(scored)] = True
+    return mask
+
+
 def scored_intention_frames(logits: Tensor, batch: SceneBatch, type_code: int,
                             scored_class: Tensor) -> tuple[Tensor, Tensor]:
     """(prediction, frames) [A, T] each for one agent type and one sample's ``logits`` [A, T, C]:
@@ -197,8 +204,7 @@ class IntentionAccuracy(Metric):
             raise ValueError(f"unknown agent type {agent_type!r}; expected one of {schema.AGENT_TYPES}")
         self.agent_type = agent_type
         self.num_classes = num_classes
-        self.register_buffer("scored_class", torch.zeros(num_classes, dtype=torch.bool), persistent=False)
-        self.scored_class[list(scored_classes)] = True
+        self.register_buffer("scored_class", scored_class_mask(num_classes, scored_classes), persistent=False)
         self.add_state("confusion", torch.zeros(num_classes, num_classes, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("step_correct", torch.zeros(horizon, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("step_count", torch.zeros(horizon, dtype=torch.float64), dist_reduce_fx="sum")

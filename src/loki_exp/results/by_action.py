@@ -25,17 +25,17 @@ from loki_exp.cli import print_table, run_command
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
-from loki_exp.metrics import sample_errors, scored_agents, scored_intention_frames
+from loki_exp.metrics import sample_errors, scored_agents, scored_class_mask, scored_intention_frames
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
 
-#: Per agent type: (name, type code, intention vocabulary, None class, scored classes, ADE category).
+#: Per agent type: (name, type code, intention vocabulary, None class, scored-class mask, ADE category).
 TYPES = (
-    ("vehicle", schema.VEHICLE, schema.VEHICLE_INTENTS, schema.VEHICLE_NONE, schema.VEHICLE_SCORED_INTENTS, "vehicle"),
+    ("vehicle", schema.VEHICLE, schema.VEHICLE_INTENTS, schema.VEHICLE_NONE,
+     scored_class_mask(schema.NUM_VEHICLE_INTENTS, schema.VEHICLE_SCORED_INTENTS), "vehicle"),
     ("pedestrian", schema.PEDESTRIAN, schema.PEDESTRIAN_INTENTS, schema.PEDESTRIAN_NONE,
-     schema.PEDESTRIAN_SCORED_INTENTS, "pedestrian"),
+     scored_class_mask(schema.NUM_PEDESTRIAN_INTENTS, schema.PEDESTRIAN_SCORED_INTENTS), "pedestrian"),
 )
-
 
 #: Metres: an agent whose endpoint lies closer than this to its last observed position stays (the
 #: windows' ``moving_min_distance``).
@@ -54,14 +54,12 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
             forecasts = model.predict(batch, 1), reference.predict(batch, 1)
         ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
         travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
-        for name, code, vocabulary, none, scored, category in TYPES:
+        for name, code, vocabulary, none, scored_class, category in TYPES:
             agents = scored_agents(batch) & (batch.agent_type == code)
             if not agents.any():
                 continue
             observed = batch.obs_vehicle_action if code == schema.VEHICLE else batch.obs_pedestrian_action
             last = ConstantVelocity.persisted_action(observed, none)
-            scored_class = torch.zeros(len(vocabulary), dtype=torch.bool)
-            scored_class[list(scored)] = True
             correct = []
             for forecast in forecasts:
                 logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
