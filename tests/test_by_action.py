@@ -42,6 +42,7 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     assert len(rows) == batch.num_agents  # every agent of the hand-made scenes is a scored target
     assert np.allclose(rows["model_ade"], 5.0)
     assert not rows["truth_stays"].any() and not rows["reference_stays"].any()  # everyone walks or drives >= 4 m
+    assert (rows["model_samples_stay"] == 0.0).all()  # every sample is the truth shifted by 5 m
     # the scenes' actions never change, so persistence is right on every frame; "Moving" is right
     # exactly on the agents whose action is Moving (the turning vehicles' Turn left / right are not)
     assert (rows["reference_correct"] == rows["frames"]).all()
@@ -66,6 +67,7 @@ def test_summary_of_hand_made_rows():
         "model_ade": [1.0, 9.0, 2.0], "reference_ade": [2.0, 9.0, 6.0],
         "model_correct": [5, 0, 10], "reference_correct": [10, 10, 10], "frames": [10, 10, 10],
         "truth_stays": [True, True, False], "model_stays": [False, True, False], "reference_stays": [True, True, True],
+        "model_samples_stay": [0.5, 0.1, 0.0],
     })
     table = summarise(rows).set_index("last observed action")
     assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
@@ -74,6 +76,8 @@ def test_summary_of_hand_made_rows():
     assert table.loc["all", "ADE ratio"] == pytest.approx(3.0 / 8.0)
     assert table.loc["Moving", "share of ADE gap"] == pytest.approx(4.0 / 5.0)
     assert table.loc["Stopped", ["stays truth", "stays model", "stays reference"]].tolist() == [1.0, 0.5, 1.0]
+    assert table.loc["Stopped", "stays model samples"] == pytest.approx(0.3)
+    assert table.loc["all", "stays model samples"] == pytest.approx(0.2)
 
 
 def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):

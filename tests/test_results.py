@@ -251,3 +251,11 @@ def test_a_resumed_run_has_the_settings_of_an_uninterrupted_one():
     assert plain == "model.cv_k_pedestrian=8"
     assert run_settings(["+experiment=ours_ic_oracle", "model.cv_k_pedestrian=8", "seed=1", "ckpt_path=last"]) == plain
     assert run_settings(["ckpt_path=/elsewhere/best.ckpt"]) == "ckpt_path=/elsewhere/best.ckpt"  # another model's weights
+
+
+def test_a_job_run_through_a_launcher_has_the_settings_of_a_sequential_one():
+    from loki_exp.results.collect import run_settings
+
+    plain = run_settings(["+experiment=ours_ic_sg", "seed=2"])
+    assert run_settings(["+experiment=ours_ic_sg", "launcher=joblib", "seed=2"]) == plain == ""
+    assert run_settings(["+experiment=ours_ic_sg", "launcher=joblib", "threads=2"]) == "threads=2"  # that one counts

@@ -220,6 +220,15 @@ against 90.1 / 68.8 %), peak at b = 3 (92.4 / 76.5 %). So the vehicle heads' dep
 persistence carry no net signal: when a stopped car drives off depends mostly on its signal, which
 the model does not observe (LOKI annotates traffic lights in the camera view only; this model, as
 the paper's, has no traffic-light input). No bias is applied.
+
+At the vehicles' k = 3 base (validation, seed 42; ``python -m loki_exp.results.goal_bounds RUN
+--stage val`` and ``python -m loki_exp.results.by_action RUN --stage val``): the vehicle heads reach
+87.3 % with the ground-truth goal, 73.2 % with the z = 0 goal (persistence 80.9 %). The goal
+distribution does not hold the resting cars' "stay": 72.6 % of the cars last seen stopped end
+within 1 m, the z = 0 forecast keeps 42.6 % of them there and only 6.3 % of the 20 samples do
+(parked cars: 100 %, 84.2 %, 8.4 %). Taking the N = 1 goal of vehicles slower than 0.5 m/s from the most populated of 10
+k-means clusters of 200 draws (σ = 1; a test-time patch, not kept) raised vehicle intentions to
+77.6 %, still below persistence, and cost vehicles 2.4 % of N = 1 ADE (2.609 against 2.547 m).
 """
 
 from __future__ import annotations
@@ -846,10 +855,16 @@ class LokiModel(ForecastModel):
     @torch.no_grad()
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
-        k, a = num_samples, batch.num_agents
         frame, cv_step = self.frames(batch)
         context, decoder_context = self.encode(batch, frame, cv_step)
-        goals = self.sample_goals(batch, context, k)  # [K, A, 2]
+        goals = self.sample_goals(batch, context, num_samples)  # [K, A, 2]
+        return self.forecast_goals(batch, decoder_context, goals, frame, cv_step)
+
+    def forecast_goals(self, batch: SceneBatch, decoder_context: Tensor, goals: Tensor, frame: AgentFrame,
+                       cv_step: Tensor) -> Forecast:
+        """The futures [K, A, T, 2] (world metres) and intentions decoded from K given goals [K, A, 2]
+        (the CVAE's units): ``predict``'s, and any other goals a diagnosis decodes (the ground truth's)."""
+        k, a = goals.shape[:2]
         out = self.decode_goals(batch, decoder_context, goals, frame, cv_step)
         offsets = frame.repeat(k).to_world(out.velocity.cumsum(dim=1)).reshape(k, a, batch.t_fut, 2)
         unstack = lambda x: x.reshape(k, a, batch.t_fut, -1) if x is not None else None

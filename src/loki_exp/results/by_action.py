@@ -43,15 +43,21 @@ STAY_DISTANCE = 1.0
 
 
 def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
-               collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int) -> pd.DataFrame:
+               collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
+               num_samples: int = 20) -> pd.DataFrame:
     """One row per scored agent: type, last observed action, whether its ADE is scored (its type's
-    category), both N = 1 ADEs, both predictors' correct intention frames out of its frames, and
-    whether the truth, the model and the reference end within :data:`STAY_DISTANCE` of the start."""
+    category), both N = 1 ADEs, both predictors' correct intention frames out of its frames,
+    whether the truth, the model and the reference end within :data:`STAY_DISTANCE` of the start,
+    and the share of the model's ``num_samples`` forecasts that do (a calibrated model's share
+    matches the truth's rate in every group: the N = 1 forecast of a bimodal future, stay or go,
+    can only be one of them, the samples should hold both)."""
     parts = []
     for start in range(0, len(samples), batch_size):
         batch = collate(list(samples[start:start + batch_size]))
         with torch.no_grad():
             forecasts = model.predict(batch, 1), reference.predict(batch, 1)
+            sampled = model.predict(batch, num_samples).traj[:, :, -1]  # [N, A, 2] endpoints
+        sampled_stay = ((sampled - batch.last_obs_pos).norm(dim=-1) < STAY_DISTANCE).float().mean(0)
         ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
         travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
         for name, code, vocabulary, none, scored_class, category in TYPES:
@@ -76,6 +82,7 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                 "frames": frame[agents].sum(1).numpy(),
                 **{f"{who}_stays": (distance[agents] < STAY_DISTANCE).numpy()
                    for who, distance in zip(("truth", "model", "reference"), travel)},
+                "model_samples_stay": sampled_stay[agents].numpy(),
             }))
     return pd.concat(parts, ignore_index=True)
 
@@ -106,17 +113,18 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
                 "ADE ratio": ade["model_ade"].sum() / ade["reference_ade"].sum() if len(ade) else np.nan,
                 "share of ADE gap": (ade["model_ade"] - ade["reference_ade"]).sum() / ade_gap if ade_gap else np.nan,
                 **{f"stays {who}": group[f"{who}_stays"].mean() for who in ("truth", "model", "reference")},
+                "stays model samples": group["model_samples_stay"].mean(),
             })
     return pd.DataFrame(out)
 
 
 def by_action(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1,
-              k_pedestrian: int = 5) -> pd.DataFrame:
+              k_pedestrian: int = 5, num_samples: int = 20) -> pd.DataFrame:
     """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
     run = load_trained(run_dir, which)
     run.datamodule.setup(stage)
     rows = agent_rows(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
-                      run.datamodule.collate, run.datamodule.eval_batch_size)
+                      run.datamodule.collate, run.datamodule.eval_batch_size, num_samples)
     return summarise(rows)
 
 
@@ -127,11 +135,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
+    parser.add_argument("--samples", type=int, default=20, help="forecasts per agent for the 'stays model samples' column")
     parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
     args = parser.parse_args(argv)
 
     def report() -> None:
-        table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian)
+        table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian, args.samples)
         print_table(table, args.out)
 
     return run_command(report)

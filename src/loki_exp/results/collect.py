@@ -28,9 +28,12 @@ PRESENTATION_KEYS = ("logger", "callbacks.progress_bar", "callbacks.bev_plots", 
 #: Overrides that say where a run continues from, not what it trains: a resumed run ends
 #: bit-identical to an uninterrupted one (tests/test_resume.py), so a sweep resumed with them is one setting.
 RESUME_OVERRIDES = ("ckpt_path=last",)
+#: Overrides that say how jobs are scheduled, not what one trains: the sweeps fix one thread per
+#: job (``threads: 1``), so a job run through ``launcher=joblib`` computes what a sequential one does.
+SCHEDULING_KEYS = ("launcher",)
 #: Row columns that are not metrics (the rest of a row is metric keys).
 ROW_KEYS = ("run", "run_dir", "status", "error", "overrides", "settings", "split", "oracle_intention_hz")
-_NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS)
+_NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS + SCHEDULING_KEYS)
 
 
 class RunFileError(ValueError):
@@ -103,7 +106,7 @@ def read_run(path: Path, root: Path | None = None) -> dict[str, Any]:
 
 
 def run_settings(overrides: Iterable[str]) -> str:
-    """The command-line overrides that change a method (all but seeds, table columns, logging)."""
+    """The command-line overrides that change a method (all but seeds, table columns, logging, scheduling)."""
     kept = [o for o in overrides if o.split("=", 1)[0].lstrip("~+") not in _NOT_SETTINGS and not o.startswith("hydra.")
             and o not in RESUME_OVERRIDES]
     return " ".join(sorted(kept))

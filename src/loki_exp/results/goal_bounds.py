@@ -1,0 +1,117 @@
+"""``python -m loki_exp.results.goal_bounds RUN_DIR [--stage val] [--draws 200]``: what the goals of a
+trained LOKI run allow, so that a change can be aimed at the part that limits a figure.
+
+The LOKI decoder follows a goal; its N = 1 figure decodes the z = 0 goal and its N = 20 figure the
+20 goals that ``sample_goals`` chooses (the k-means centres of the candidate draws). Per agent type
+(the ADE categories: pedestrians, vehicles that move) this decodes, on the same agents, from
+
+* ``z = 0``: the N = 1 forecast's goal (its ADE is the run's N = 1 ADE);
+* ``ground truth``: the true endpoint (teacher forcing): what the decoder makes of a perfect goal;
+* ``best of 20``: the model's own N = 20 goals (the run's minADE, up to the random draw);
+* ``best of M draws``: M goals drawn at the N = 20 truncation σ, the best one per agent: how much
+  of the goal distribution's mass lies near the truth, whichever 20 points summarise it.
+
+and the intention frame accuracy of the single-goal rows (z = 0, ground truth). If the ground
+truth decodes no better than the best of 20, the decoder, not the goals, bounds N = 20; if the
+best of M draws is far below the best of 20, the choice of 20 points does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+import pandas as pd
+import torch
+
+from loki_exp.cli import print_table, run_command
+from loki_exp.data import schema
+from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
+from loki_exp.evaluate import load_trained
+from loki_exp.metrics import sample_errors, scored_agents, scored_intention_frames
+from loki_exp.models.loki import LokiModel
+from loki_exp.results.by_action import TYPES
+
+SINGLE_GOALS = ("z = 0", "ground truth")
+
+
+def _correct_frames(forecast: Forecast, batch: SceneBatch, code: int, scored_class: torch.Tensor) -> tuple[int, int]:
+    logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
+    if logits is None:  # IC off: no intention heads
+        return 0, 0
+    pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
+    return int(((pred == batch.fut_intent) & frame).sum()), int(frame.sum())
+
+
+def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callable[[list[SceneSample]], SceneBatch],
+              batch_size: int, draws: int, num_samples: int = 20) -> pd.DataFrame:
+    """One row per agent type: its ADE-scored agents with a known endpoint, the mean ADE of each goal
+    choice, and the single goals' intention accuracy (NaN without intention frames)."""
+    sums = {name: {"agents": 0, **{goal: 0.0 for goal in (*SINGLE_GOALS, "best of N", "best of M")},
+                   **{f"frames {goal}": 0 for goal in SINGLE_GOALS}, **{f"correct {goal}": 0 for goal in SINGLE_GOALS}}
+            for name, *_ in TYPES}
+    for start in range(0, len(samples), batch_size):
+        batch = collate(list(samples[start:start + batch_size]))
+        with torch.no_grad():
+            frame, cv_step = model.frames(batch)
+            context, decoder_context = model.encode(batch, frame, cv_step)
+            decode = lambda goals: model.forecast_goals(batch, decoder_context, goals, frame, cv_step)
+            single = {"z = 0": decode(model.sample_goals(batch, context, 1)),
+                      "ground truth": decode(model.ground_truth_goal(batch, frame, cv_step)[None])}
+            sigma = model.truncation_sigma(num_samples, batch.agent_type)
+            best = {"best of N": decode(model.sample_goals(batch, context, num_samples)),
+                    "best of M": decode(model.goal_proposal.sample(context, draws, sigma))}
+        ade = {goal: sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0].amin(0)
+               for goal, f in {**single, **best}.items()}
+        for name, code, _, _, scored_class, category in TYPES:
+            agents = (scored_agents(batch) & (batch.agent_type == code) & batch.fut_valid[:, -1]
+                      & batch.category[:, schema.CATEGORIES.index(category)])
+            sums[name]["agents"] += int(agents.sum())
+            for goal, values in ade.items():
+                sums[name][goal] += float(values[agents].sum())
+            for goal, forecast in single.items():
+                correct, frames = _correct_frames(forecast, batch, code, scored_class)
+                sums[name][f"correct {goal}"] += correct
+                sums[name][f"frames {goal}"] += frames
+    rows = []
+    for name, total in sums.items():
+        n = max(total["agents"], 1)
+        row = {"type": name, "agents": total["agents"]}
+        row.update({f"ADE {goal}": total[goal] / n for goal in SINGLE_GOALS})
+        row.update({f"minADE best of {num_samples}": total["best of N"] / n,
+                    f"minADE best of {draws} draws": total["best of M"] / n})
+        row.update({f"intent acc {goal}": total[f"correct {goal}"] / total[f"frames {goal}"]
+                    if total[f"frames {goal}"] else float("nan") for goal in SINGLE_GOALS})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def goal_bounds(run_dir: Path, stage: str = "val", which: str = "best", draws: int = 200,
+                batch_size: int = 8) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (seeded with the run's seed)."""
+    run = load_trained(run_dir, which)
+    model = run.system.model
+    if not isinstance(model, LokiModel):
+        raise ValueError(f"{run_dir}: goal_bounds decodes a LOKI model's goals; this run trained {type(model).__name__}")
+    run.datamodule.setup(stage)
+    num_samples = max(run.system.num_samples)
+    return goal_rows(model, run.datamodule.samples[stage], run.datamodule.collate, batch_size, draws, num_samples)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.goal_bounds", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help="a trained LOKI run's folder (with .hydra/ and checkpoints/)")
+    parser.add_argument("--stage", choices=("val", "test", "train"), default="val")
+    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser.add_argument("--draws", type=int, default=200, help="M: goals drawn for the 'best of M draws' column")
+    parser.add_argument("--batch-size", type=int, default=8, help="windows per batch (M graph copies each)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
+    args = parser.parse_args(argv)
+    return run_command(lambda: print_table(goal_bounds(args.run_dir, args.stage, args.ckpt, args.draws,
+                                                       args.batch_size), args.out))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
