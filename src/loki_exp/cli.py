@@ -6,6 +6,7 @@ stderr and exit code 2, not a traceback; anything else is a bug and keeps its tr
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 from pathlib import Path
@@ -25,6 +26,23 @@ def run_command(action: Callable[[], None], level: int = logging.INFO) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def run_parser(prog: str, doc: str, run_help: str = "a trained run's folder (with .hydra/ and checkpoints/)",
+               default_stage: str = "test", stage_help: str | None = None) -> argparse.ArgumentParser:
+    """The arguments of a tool that scores a trained run's checkpoint: RUN_DIR, --stage, --ckpt;
+    the tool adds its own, then :func:`add_out`."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help=run_help)
+    parser.add_argument("--stage", choices=("test", "val", "train"), default=default_stage, help=stage_help)
+    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    return parser
+
+
+def add_out(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--out FILE``: the table also as CSV (:func:`print_table`)."""
+    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
+    return parser
 
 
 def print_table(table: pd.DataFrame, out: Path | None = None) -> None:

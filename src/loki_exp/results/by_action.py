@@ -12,7 +12,6 @@ agents of the type's ADE category (pedestrians; vehicles that move, the tables' 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -21,7 +20,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from loki_exp.cli import print_table, run_command
+from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
@@ -129,15 +128,11 @@ def by_action(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.by_action", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
-    parser.add_argument("--stage", choices=("test", "val", "train"), default="test")
-    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser = run_parser("python -m loki_exp.results.by_action", __doc__)
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
     parser.add_argument("--samples", type=int, default=20, help="forecasts per agent for the 'stays model samples' column")
-    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
-    args = parser.parse_args(argv)
+    args = add_out(parser).parse_args(argv)
 
     def report() -> None:
         table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian, args.samples)

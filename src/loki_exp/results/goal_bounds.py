@@ -18,7 +18,6 @@ best of M draws is far below the best of 20, the choice of 20 points does.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -26,7 +25,7 @@ from typing import Callable, Sequence
 import pandas as pd
 import torch
 
-from loki_exp.cli import print_table, run_command
+from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
@@ -101,14 +100,11 @@ def goal_bounds(run_dir: Path, stage: str = "val", which: str = "best", draws: i
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.goal_bounds", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path, help="a trained LOKI run's folder (with .hydra/ and checkpoints/)")
-    parser.add_argument("--stage", choices=("val", "test", "train"), default="val")
-    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser = run_parser("python -m loki_exp.results.goal_bounds", __doc__, default_stage="val",
+                        run_help="a trained LOKI run's folder (with .hydra/ and checkpoints/)")
     parser.add_argument("--draws", type=int, default=200, help="M: goals drawn for the 'best of M draws' column")
     parser.add_argument("--batch-size", type=int, default=8, help="windows per batch (M graph copies each)")
-    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
-    args = parser.parse_args(argv)
+    args = add_out(parser).parse_args(argv)
     return run_command(lambda: print_table(goal_bounds(args.run_dir, args.stage, args.ckpt, args.draws,
                                                        args.batch_size), args.out))
 

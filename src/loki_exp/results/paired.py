@@ -20,7 +20,6 @@ comparison of two methods or ablations paired by agent, which seed-to-seed sprea
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -29,7 +28,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from loki_exp.cli import print_table, run_command
+from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
 from loki_exp.metrics import GROUPS, category_masks, sample_errors, scored_agents
@@ -113,19 +112,15 @@ def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_veh
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m loki_exp.results.paired", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path, help="a trained run's folder (with .hydra/ and checkpoints/)")
-    parser.add_argument("--stage", choices=("test", "val", "train"), default="test",
-                        help="split (train: the generalisation gap, against the same reference)")
-    parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
+    parser = run_parser("python -m loki_exp.results.paired", __doc__,
+                        stage_help="split (train: the generalisation gap, against the same reference)")
     parser.add_argument("--against", type=Path, default=None, help="another trained run as the reference (same N)")
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
     parser.add_argument("--samples", type=int, default=1, help="N: the model's minADE over N samples (default 1)")
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument("--level", type=float, default=0.95)
-    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
-    args = parser.parse_args(argv)
+    args = add_out(parser).parse_args(argv)
 
     def report() -> None:
         table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
