@@ -1,2 +1,0 @@
-- +experiment=ours
-- seed=1

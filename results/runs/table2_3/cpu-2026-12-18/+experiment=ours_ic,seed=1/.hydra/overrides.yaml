@@ -1,2 +1,0 @@
-- +experiment=ours_ic
-- seed=1

@@ -1,2 +1,0 @@
-- +experiment=ours_ic_sg
-- seed=1
