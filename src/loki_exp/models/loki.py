@@ -77,6 +77,13 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   L_GPN, so the truncation trick's z = 0 goal is trained as the conditional mean. Decoding the
   ground-truth goal gives 1.67 m on vehicles, the z = 0 goal 3.53 m: the goal, not the decoder,
   limits N = 1; with the term 3.48 m (its endpoint error 7.0 m against constant velocity's 8.2 m).
+  Without it at today's defaults (``model.alpha_mode=0``, seed 42, one thread, validation,
+  ``results/probes/ours_ic_sg_alpha_mode_0_seed42``), against the default's same-seed run: N = 1
+  3.261 / 0.503 m against 2.547 / 0.458 m, N = 20 1.175 / **0.249** m against 1.145 / 0.267 m,
+  vehicle intentions 79.4 / 55.2 % against 73.2 / 61.2 % (persistence 80.9 / 65.6 %). Without the
+  term the z = 0 goal of a resting car is "stay" (92 % of the cars last seen stopped are kept
+  within 1 m against 43 %; ``by_action --stage val``), which the intention heads read, but moving
+  agents' N = 1 goals fall short; the pedestrians' N = 20 goals spread better.
 * **Goal teacher forcing** (``goal_teacher_forcing``, paper: 1): the paper decodes the ground-truth
   goal in training. Decoding the z = 0 goal for half of the agents gave a better N = 1 (3.00 vs
   3.19 m on vehicles) but a worse N = 20 (2.40 vs 2.23 m minADE): the default follows the paper.
