@@ -22,7 +22,7 @@ import torch
 
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
-from loki_exp.data.batch import SceneBatch, SceneSample
+from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
 from loki_exp.metrics import sample_errors, scored_agents, scored_class_mask, scored_intention_frames
 from loki_exp.models.base import ForecastModel
@@ -39,6 +39,18 @@ TYPES = (
 #: Metres: an agent whose endpoint lies closer than this to its last observed position stays (the
 #: windows' ``moving_min_distance``).
 STAY_DISTANCE = 1.0
+
+
+def correct_intention_frames(forecast: Forecast, batch: SceneBatch, code: int,
+                             scored_class: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Per agent [A]: the frames of type ``code`` whose intention the forecast's first sample gets
+    right, and the frames counted (:func:`~loki_exp.metrics.scored_intention_frames`); None for a
+    model without intention heads."""
+    logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
+    if logits is None:
+        return None
+    pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
+    return ((pred == batch.fut_intent) & frame).sum(1), frame.sum(1)
 
 
 def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
@@ -65,20 +77,17 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                 continue
             observed = batch.obs_vehicle_action if code == schema.VEHICLE else batch.obs_pedestrian_action
             last = ConstantVelocity.persisted_action(observed, none)
-            correct = []
-            for forecast in forecasts:
-                logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
-                if logits is None:
-                    raise ValueError(f"{type(model).__name__} predicts no intentions: nothing to split by action")
-                pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
-                correct.append(((pred == batch.fut_intent) & frame).sum(1))
+            counted = [correct_intention_frames(forecast, batch, code, scored_class) for forecast in forecasts]
+            if counted[0] is None:
+                raise ValueError(f"{type(model).__name__} predicts no intentions: nothing to split by action")
+            (correct_model, frames), (correct_reference, _) = counted
             parts.append(pd.DataFrame({
                 "type": name,
                 "last_action": np.asarray(vocabulary)[last[agents].numpy()],
                 "ade_scored": batch.category[agents, schema.CATEGORIES.index(category)].numpy(),
                 "model_ade": ades[0][agents].numpy(), "reference_ade": ades[1][agents].numpy(),
-                "model_correct": correct[0][agents].numpy(), "reference_correct": correct[1][agents].numpy(),
-                "frames": frame[agents].sum(1).numpy(),
+                "model_correct": correct_model[agents].numpy(), "reference_correct": correct_reference[agents].numpy(),
+                "frames": frames[agents].numpy(),
                 **{f"{who}_stays": (distance[agents] < STAY_DISTANCE).numpy()
                    for who, distance in zip(("truth", "model", "reference"), travel)},
                 "model_samples_stay": sampled_stay[agents].numpy(),

@@ -27,21 +27,13 @@ import torch
 
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
-from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
+from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_trained
-from loki_exp.metrics import sample_errors, scored_agents, scored_intention_frames
+from loki_exp.metrics import sample_errors, scored_agents
 from loki_exp.models.loki import LokiModel
-from loki_exp.results.by_action import TYPES
+from loki_exp.results.by_action import TYPES, correct_intention_frames
 
 SINGLE_GOALS = ("z = 0", "ground truth")
-
-
-def _correct_frames(forecast: Forecast, batch: SceneBatch, code: int, scored_class: torch.Tensor) -> tuple[int, int]:
-    logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
-    if logits is None:  # IC off: no intention heads
-        return 0, 0
-    pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
-    return int(((pred == batch.fut_intent) & frame).sum()), int(frame.sum())
 
 
 def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callable[[list[SceneSample]], SceneBatch],
@@ -71,9 +63,10 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
             for goal, values in ade.items():
                 sums[name][goal] += float(values[agents].sum())
             for goal, forecast in single.items():
-                correct, frames = _correct_frames(forecast, batch, code, scored_class)
-                sums[name][f"correct {goal}"] += correct
-                sums[name][f"frames {goal}"] += frames
+                counted = correct_intention_frames(forecast, batch, code, scored_class)
+                if counted is not None:  # IC off: no intention heads
+                    sums[name][f"correct {goal}"] += int(counted[0].sum())
+                    sums[name][f"frames {goal}"] += int(counted[1].sum())
     rows = []
     for name, total in sums.items():
         n = max(total["agents"], 1)
