@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from loki_exp.models.goal_cvae import GoalCVAE
-from loki_exp.models.layers import mlp
+from loki_exp.models.layers import UniformMaskDropout, mlp
 
 PECNET_SIZES = dict(destination_sizes=(2, 8, 16, 16), latent_sizes=(32, 8, 50, 32), decoder_sizes=(32, 1024, 512, 1024, 2))
 LOKI_SIZES = dict(destination_sizes=(2, 8, 16, 16), latent_sizes=(80, 8, 50, 32), decoder_sizes=(80, 1024, 512, 1024, 2))
@@ -24,10 +24,11 @@ def test_mlp_follows_the_supplement_table_rows():
 
 
 
-def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval():
-    net = mlp([4, 64, 64, 3], dropout=0.5)
+@pytest.mark.parametrize("masks, kind", [("bernoulli", nn.Dropout), ("uniform", UniformMaskDropout)])
+def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval(masks, kind):
+    net = mlp([4, 64, 64, 3], dropout=0.5, dropout_masks=masks)
     kinds = [type(m) for m in net]
-    assert kinds == [nn.Linear, nn.ReLU, nn.Dropout, nn.Linear, nn.ReLU, nn.Dropout, nn.Linear]
+    assert kinds == [nn.Linear, nn.ReLU, kind, nn.Linear, nn.ReLU, kind, nn.Linear]
     x = torch.randn(256, 4)
     net.eval()
     plain = nn.Sequential(*[m for m in net if not isinstance(m, nn.Dropout)])
@@ -42,6 +43,22 @@ def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval():
     torch.testing.assert_close(hidden[kept], 2 * relu[kept])
     with pytest.raises(ValueError, match="dropout"):
         mlp([2, 3], dropout=1.0)
+    with pytest.raises(ValueError, match="dropout_masks='gauss'"):
+        mlp([2, 3, 4], dropout=0.3, dropout_masks="gauss")
+
+
+def test_uniform_mask_dropout_keeps_1_minus_p_and_its_gradient_is_the_mask():
+    torch.manual_seed(0)
+    layer = UniformMaskDropout(0.3).train()
+    x = torch.full((400, 500), 2.0, requires_grad=True)
+    y = layer(x)
+    kept = y != 0
+    assert abs(kept.float().mean().item() - 0.7) < 0.005  # 200,000 draws: sd 0.001
+    torch.testing.assert_close(y[kept], torch.full_like(y[kept], 2.0 / 0.7))
+    y.sum().backward()
+    torch.testing.assert_close(x.grad, kept.float() / 0.7)  # d(x * mask / (1 - p)) / dx
+    assert layer.eval()(x) is x and UniformMaskDropout(0.0).train()(x) is x
+
 
 @pytest.mark.parametrize("sizes, condition, latent", [(PECNET_SIZES, 16, 16), (LOKI_SIZES, 64, 16)])
 def test_cvae_widths_for_pecnet_and_loki(sizes, condition, latent):

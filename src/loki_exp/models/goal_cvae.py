@@ -52,6 +52,7 @@ class GoalCVAE(nn.Module):
         latent_sizes: Sequence[int] = (80, 8, 50, 32),
         decoder_sizes: Sequence[int] = (80, 1024, 512, 1024, 2),
         decoder_dropout: float = 0.0,
+        dropout_masks: str = "bernoulli",
     ) -> None:
         super().__init__()
         destination_sizes, latent_sizes, decoder_sizes = map(list, (destination_sizes, latent_sizes, decoder_sizes))
@@ -72,7 +73,7 @@ class GoalCVAE(nn.Module):
             )
         self.encoder_destination = mlp(destination_sizes)
         self.encoder_latent = mlp(latent_sizes)
-        self.decoder_latent = mlp(decoder_sizes, dropout=decoder_dropout)
+        self.decoder_latent = mlp(decoder_sizes, dropout=decoder_dropout, dropout_masks=dropout_masks)
 
     def encode_destination(self, goal: Tensor) -> Tensor:
         """E_d(G): [..., goal_dim] -> [..., destination_dim] (also used on sampled goals)."""

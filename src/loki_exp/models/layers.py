@@ -9,7 +9,28 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import torch
 from torch import Tensor, nn
+
+
+class UniformMaskDropout(nn.Dropout):
+    """``nn.Dropout`` whose keep-mask thresholds uniform draws (keep where u >= p), scaled by 1 / (1 - p).
+
+    The same regulariser in distribution, but a different random stream. Why: torch's CPU
+    ``bernoulli_`` draws one element at a time (~9 ns, one thread whatever the thread count),
+    ``rand_like`` ~3 ns; in a LOKI training step the intention heads' 100 masks were ~10 % of the
+    step (``benchmarks/op_times.py``; the model docstring has the measured figures).
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        keep = torch.rand_like(x).ge_(self.p).mul_(1.0 / (1.0 - self.p))
+        return x * keep
+
+
+#: ``mlp``'s ``dropout_masks`` choices: torch's Bernoulli masks, or thresholded uniform draws.
+DROPOUT_MASKS: dict[str, type[nn.Dropout]] = {"bernoulli": nn.Dropout, "uniform": UniformMaskDropout}
 
 
 def mlp(
@@ -17,13 +38,15 @@ def mlp(
     activation: type[nn.Module] = nn.ReLU,
     final_activation: bool = False,
     dropout: float = 0.0,
+    dropout_masks: str = "bernoulli",
 ) -> nn.Sequential:
     """``Linear(s0, s1), act, Linear(s1, s2), act, ..., Linear(s_{n-1}, s_n)``.
 
     ``sizes`` lists the input width then every layer's output width (at least two entries). The
     last Linear has no activation unless ``final_activation`` (the tables end on a bare Linear).
     ``dropout`` > 0 puts a ``Dropout(dropout)`` after every hidden activation (a regulariser the
-    tables do not list; off by default, so the stack is exactly the table's). A ReLU works in place:
+    tables do not list; off by default, so the stack is exactly the table's), its masks drawn as
+    ``dropout_masks`` says (:data:`DROPOUT_MASKS`). A ReLU works in place:
     the Linear output it overwrites is needed by nothing else (a Linear's backward reads its input),
     so each hidden layer allocates one tensor instead of two, with the same numbers.
     """
@@ -32,6 +55,8 @@ def mlp(
         raise ValueError(f"mlp needs at least two positive widths (input, output), got {sizes}")
     if not 0.0 <= dropout < 1.0:
         raise ValueError(f"mlp dropout must be in [0, 1), got {dropout}")
+    if dropout_masks not in DROPOUT_MASKS:
+        raise ValueError(f"mlp dropout_masks={dropout_masks!r}; expected one of {sorted(DROPOUT_MASKS)}")
     layers: list[nn.Module] = []
     for i, (width_in, width_out) in enumerate(zip(sizes[:-1], sizes[1:])):
         layers.append(nn.Linear(width_in, width_out))
@@ -39,7 +64,7 @@ def mlp(
         if hidden or final_activation:
             layers.append(activation(inplace=True) if activation is nn.ReLU else activation())
         if hidden and dropout:
-            layers.append(nn.Dropout(dropout))
+            layers.append(DROPOUT_MASKS[dropout_masks](dropout))
     return nn.Sequential(*layers)
 
 

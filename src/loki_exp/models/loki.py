@@ -117,6 +117,13 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   against 2.608 / 0.485 m, 1.435 / 0.286 m, 74.5 / 53.2 % (91.8 / 75.0 %) without. Dropout 0.5
   (with the N = 20 goals above): 2.646 / 0.488 m, 1.184 / 0.272 m, 73.7 / 57.7 % against 0.3's
   2.619 / 0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %.
+* **Dropout masks** (``dropout_masks``, :class:`~loki_exp.models.layers.UniformMaskDropout`): the
+  masks threshold uniform draws instead of torch's Bernoulli sampler, which on CPU draws one
+  element at a time at ~9 ns against ~3 ns (one thread, either thread count). A training step of
+  32 scenes x 20 agents went from 509-515 to 460-463 ms on one thread (two rounds, same process).
+  Same regulariser, other random stream: runs made before it (``bernoulli``, the constructor's
+  default, so their saved configs rebuild as they ran) are not reproduced bit for bit by
+  ``uniform``; validation figures of both are in ``docs/running.md``.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
@@ -387,6 +394,7 @@ class SceneGraphDecoder(nn.Module):
         residual_base: str,
         intention_persistence: float,
         intention_dropout: float,
+        dropout_masks: str,
         agent_radius: float,
         road_radius: float,
     ) -> None:
@@ -406,8 +414,10 @@ class SceneGraphDecoder(nn.Module):
         self.edge_attr = mlp(edge_attr_sizes)
         self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
         self.transformer_conv = TransformerConv(state, state, heads=1, edge_dim=edge_attr_sizes[-1])
-        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes, dropout=intention_dropout)
-        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes, dropout=intention_dropout)
+        self.vehicle_intention_predictor = mlp(vehicle_intention_sizes, dropout=intention_dropout,
+                                               dropout_masks=dropout_masks)
+        self.pedestrian_intention_predictor = mlp(pedestrian_intention_sizes, dropout=intention_dropout,
+                                                  dropout_masks=dropout_masks)
         self.trajectory_predictor = mlp(trajectory_sizes)
         gru_inputs = 4 + 2 * goal_in_decoder_input + NUM_INTENT_INPUTS * intention_in_state
         self.rnn_future = nn.GRUCell(gru_inputs, state)
@@ -577,6 +587,7 @@ class LokiModel(ForecastModel):
         intent_weight_power: float = 0.5,
         intention_dropout: float = 0.0,  # the table's stack (and older checkpoints' layout); the config sets 0.3
         goal_dropout: float = 0.0,
+        dropout_masks: str = "bernoulli",  # what runs made before the config's ``uniform`` used
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
         scene_context: str = "none",
@@ -617,7 +628,8 @@ class LokiModel(ForecastModel):
         self.scene_context = scene_context
         self.observed_scene = ObservedSceneContext(encoder_hidden, edge_attr_sizes) if scene_context != "none" else None
         # Long-term goal proposal network (PECNet CVAE), conditioned on the 64-d history encoding.
-        self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes, goal_dropout)
+        self.goal_proposal = GoalCVAE(goal_destination_sizes, goal_latent_sizes, goal_decoder_sizes, goal_dropout,
+                                      dropout_masks)
         state = encoder_hidden + self.goal_proposal.destination_dim  # 64 + 16 = 80
         self._check_widths(
             state, edge_attr_sizes, vehicle_intention_sizes, pedestrian_intention_sizes, trajectory_sizes
@@ -628,7 +640,8 @@ class LokiModel(ForecastModel):
             use_intention=use_intention, use_scene_graph=use_scene_graph, graph_per_step=graph_per_step,
             goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
             residual_velocity=residual_velocity, residual_base=residual_base, intention_persistence=intention_persistence,
-            intention_dropout=intention_dropout, agent_radius=agent_radius, road_radius=road_radius,
+            intention_dropout=intention_dropout, dropout_masks=dropout_masks, agent_radius=agent_radius,
+            road_radius=road_radius,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
