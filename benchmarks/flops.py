@@ -36,7 +36,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -56,9 +56,10 @@ MODELS = ("ours_ic_sg", "sgan", "stgcnn", "pecnet", "evolvegraph")
 
 
 # ------------------------------------------------------------------------------------ helpers
-def build(experiment: str):
+def build(experiment: str, overrides: Sequence[str] = ()):
+    """The experiment's model as ``python -m loki_exp +experiment=NAME [overrides]`` builds it."""
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=[f"+experiment={experiment}"])
+        cfg = compose("config", overrides=[f"+experiment={experiment}", *overrides])
     torch.manual_seed(0)
     if cfg.get("allocator_cache_mb"):  # the allocator a run uses (loki_exp.runtime)
         runtime.keep_freed_memory(int(cfg.allocator_cache_mb))
@@ -117,6 +118,12 @@ def spread(sample, rng: np.random.Generator, side: float):
         sample, obs_pos=sample.obs_pos + shift, fut_pos=sample.fut_pos + shift, road_pos=sample.road_pos + road_shift)
 
 
+def add_overrides_argument(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable): Hydra overrides of the benchmarked experiments' configs."""
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override for every model built, e.g. model.dropout_masks=uniform")
+
+
 def slope(xs: list[float], ys: list[float]) -> float:
     return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
 
@@ -125,7 +132,7 @@ def slope(xs: list[float], ys: list[float]) -> float:
 class Bench:
     def __init__(self, experiment: str, args: argparse.Namespace):
         self.name = experiment
-        self.model, cfg = build(experiment)
+        self.model, cfg = build(experiment, getattr(args, "overrides", ()))
         self.radii = dict(agent_radius=float(cfg.data.agent_radius), road_radius=float(cfg.data.road_radius))
         rng = np.random.default_rng(0)
         scenes = [make_scene(rng, num_agents=args.agents, num_roads=4, scenario=f"s{i}") for i in range(args.batch_size)]
@@ -179,6 +186,7 @@ def main() -> None:
                         help="agent counts of the LOKI scale curve (none: skip)")
     parser.add_argument("--profile", action="store_true", help="torch.profiler top ops of LOKI predict and train step")
     parser.add_argument("--profile-rows", type=int, default=8, help="ops listed per profile")
+    add_overrides_argument(parser)
     args = parser.parse_args()
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} default threads; batch {args.batch_size} scenes x "

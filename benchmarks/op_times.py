@@ -26,7 +26,7 @@ from torch.utils._python_dispatch import TorchDispatchMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from flops import Bench, matmul_peak  # noqa: E402
+from flops import Bench, add_overrides_argument, matmul_peak  # noqa: E402
 
 MATMULS = {"mm.default": (0, 1), "addmm.default": (1, 2)}  # op -> (left, right) argument positions
 
@@ -74,9 +74,11 @@ def main() -> None:
     parser.add_argument("--agents", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=5, help="training steps before the timed one")
     parser.add_argument("--rows", type=int, default=12, help="ops listed per phase, matmul shapes listed")
+    add_overrides_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    bench = Bench(args.experiment, argparse.Namespace(batch_size=args.batch_size, agents=args.agents, samples=20))
+    bench = Bench(args.experiment, argparse.Namespace(batch_size=args.batch_size, agents=args.agents, samples=20,
+                                                      overrides=args.overrides))
     for _ in range(args.warmup):
         bench.train_step()
     model, optimizer = bench.model, bench.optimizer

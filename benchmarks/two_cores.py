@@ -33,6 +33,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from flops import add_overrides_argument  # noqa: E402  (the workers are spawned: they set their own threads)
+
 SETUPS: dict[str, tuple[int, int]] = {  # name -> (processes, torch threads per process)
     "one thread": (1, 1),
     "two threads": (1, 2),
@@ -80,6 +82,7 @@ def main() -> None:
     parser.add_argument("--agents", type=int, default=20, help="agents per scene")
     parser.add_argument("--seconds", type=float, default=8.0, help="timed seconds per set-up (min 3 steps)")
     parser.add_argument("--rounds", type=int, default=3)
+    add_overrides_argument(parser)
     args = parser.parse_args()
     args.samples = 20  # flops.Bench's predict setting (not timed here)
 

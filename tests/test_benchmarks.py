@@ -48,3 +48,19 @@ def test_two_cores_reports_both_ways_against_one_thread(monkeypatch, capsys):
     assert len(ratios) == 2 and all(r >= 0 for r in ratios)  # a busy machine can starve two threads to ~0.00 x
     args = two_cores.argparse.Namespace(experiment="ours_ic_sg", batch_size=2, agents=4, seconds=0.1, samples=20)
     assert two_cores.throughput(args, processes=2, threads=1) > 0  # scenes per second, summed over both
+
+
+def test_benchmarks_build_the_experiment_with_its_overrides():
+    import argparse
+
+    from flops import Bench
+    from torch import nn
+
+    from loki_exp.models.layers import UniformMaskDropout
+
+    def dropout_kinds(overrides):
+        args = argparse.Namespace(batch_size=2, agents=4, samples=20, overrides=overrides)
+        return {type(m) for m in Bench("ours_ic_sg", args).model.modules() if isinstance(m, nn.Dropout)}
+
+    assert dropout_kinds([]) == {nn.Dropout}  # the experiment as the main job builds it
+    assert dropout_kinds(["model.dropout_masks=uniform"]) == {UniformMaskDropout}

@@ -45,7 +45,7 @@ intention_in_state: true  # the predicted intention enters the next state (share
 intention_persistence: 4.0  # intention logits += W one-hot(last observed action), W = 4 I at init (0: off)
 intention_dropout: 0.3  # Dropout after each hidden layer of the intention heads (paper: none; docstring)
 goal_dropout: 0.0  # and of the goal decoder D
-dropout_masks: uniform  # masks from thresholded uniform draws, ~9 % faster training steps than torch's Bernoulli (bernoulli: the runs made before 2026-12-21; docstring)
+dropout_masks: bernoulli  # torch's masks (every committed run); uniform: thresholded uniform draws, ~9 % faster training steps, another random stream (models.loki docstring)
 intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges

@@ -117,13 +117,13 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   against 2.608 / 0.485 m, 1.435 / 0.286 m, 74.5 / 53.2 % (91.8 / 75.0 %) without. Dropout 0.5
   (with the N = 20 goals above): 2.646 / 0.488 m, 1.184 / 0.272 m, 73.7 / 57.7 % against 0.3's
   2.619 / 0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %.
-* **Dropout masks** (``dropout_masks``, :class:`~loki_exp.models.layers.UniformMaskDropout`): the
-  masks threshold uniform draws instead of torch's Bernoulli sampler, which on CPU draws one
+* **Dropout masks** (``dropout_masks``, :class:`~loki_exp.models.layers.UniformMaskDropout`):
+  ``uniform`` thresholds uniform draws instead of torch's Bernoulli sampler, which on CPU draws one
   element at a time at ~9 ns against ~3 ns (one thread, either thread count). A training step of
   32 scenes x 20 agents went from 509-515 to 460-463 ms on one thread (two rounds, same process).
-  Same regulariser, other random stream: runs made before it (``bernoulli``, the constructor's
-  default, so their saved configs rebuild as they ran) are not reproduced bit for bit by
-  ``uniform``; validation figures of both are in ``docs/running.md``.
+  Same regulariser, another random stream, so the default stays ``bernoulli``: every committed LOKI
+  run used it and its command reproduces it bit for bit. Opt in for new sweeps
+  (``model.dropout_masks=uniform``); the validation figures of both are in ``docs/running.md``.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
   lane change against 0.4 for moving) made the model trade frame accuracy for rare classes
   (vehicles 63 % against 81 % for persisting the last action); their square root (0.5) gave 72 %.
@@ -587,7 +587,7 @@ class LokiModel(ForecastModel):
         intent_weight_power: float = 0.5,
         intention_dropout: float = 0.0,  # the table's stack (and older checkpoints' layout); the config sets 0.3
         goal_dropout: float = 0.0,
-        dropout_masks: str = "bernoulli",  # what runs made before the config's ``uniform`` used
+        dropout_masks: str = "bernoulli",
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
         scene_context: str = "none",
