@@ -1,0 +1,6 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=42
+- model.goal_teacher_forcing=0.5
+- model.pedestrian_goal_teacher_forcing=1.0
+- test=false
