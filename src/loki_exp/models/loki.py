@@ -201,6 +201,9 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
 * ``goal_teacher_forcing`` 0.5 for vehicles only (``pedestrian_goal_teacher_forcing`` 1), with the
   N = 20 goals above: 2.481 / 0.501 m, 1.134 / 0.277 m, 68.3 / 54.7 % against the default's 2.619 /
   0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %: vehicles' trajectories better, their intentions worse.
+  At the vehicles' k = 3 base (seed 42, one thread; ``results/probes/ours_ic_sg_vehicle_goal_
+  teacher_forcing_05_seed42``) only N = 20 gains: 2.576 / 0.467 m, **1.068** / 0.266 m, 72.1 /
+  56.5 % against the default's 2.547 / 0.458 m, 1.145 / 0.267 m, 73.2 / 61.2 %.
 * Half the training windows (``+data.limit_samples=552 epochs=70``, the same number of steps; the
   default recipe on two threads, whose own figures are 2.691 / 0.492 m, 1.262 / 0.283 m,
   73.3 / 56.7 %): 2.841 / 0.515 m, 1.144 / 0.283 m, 77.6 / 59.8 %. About 5 % worse at N = 1, no worse
