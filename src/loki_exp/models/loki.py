@@ -208,6 +208,11 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   default recipe on two threads, whose own figures are 2.691 / 0.492 m, 1.262 / 0.283 m,
   73.3 / 56.7 %): 2.841 / 0.515 m, 1.144 / 0.283 m, 77.6 / 59.8 %. About 5 % worse at N = 1, no worse
   at N = 20: more scenarios are not what the remaining gap to the targets needs.
+* An exponential moving average of the weights (Lightning's ``EMAWeightAveraging``, decay 0.99, for
+  validation and the checkpoints; ``+callbacks.ema._target_=lightning.pytorch.callbacks.EMAWeightAveraging
+  +callbacks.ema.decay=0.99``, seed 42, one thread, ``results/probes/ours_ic_sg_ema_099_seed42``):
+  2.535 / 0.458 m, 1.148 / 0.267 m, 73.5 / 61.1 % against 2.547 / 0.458 m, 1.145 / 0.267 m,
+  73.2 / 61.2 %: the cosine schedule already ends on averaged-out weights.
 * A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
   pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
 * Other single goals (test-time, the k = 5 main job's checkpoint, vehicles / pedestrians against the

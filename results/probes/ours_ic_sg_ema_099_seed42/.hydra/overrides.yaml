@@ -1,0 +1,6 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=42
+- test=false
+- +callbacks.ema._target_=lightning.pytorch.callbacks.EMAWeightAveraging
+- +callbacks.ema.decay=0.99
