@@ -251,6 +251,10 @@ within 1 m, the z = 0 forecast keeps 42.6 % of them there and only 6.3 % of the 
 (parked cars: 100 %, 84.2 %, 8.4 %). Taking the N = 1 goal of vehicles slower than 0.5 m/s from the most populated of 10
 k-means clusters of 200 draws (σ = 1; a test-time patch, not kept) raised vehicle intentions to
 77.6 %, still below persistence, and cost vehicles 2.4 % of N = 1 ADE (2.609 against 2.547 m).
+Reading the N = 1 intentions from the class probabilities averaged over goal draws (the z = 0
+trajectory kept; test-time patch, not kept): 20 draws at σ = 1 gave vehicles 77.6 / 59.6 %
+(accuracy / balanced) and pedestrians 89.5 / 69.2 % against z = 0's 73.2 / 61.2 % and 91.5 /
+76.8 %; the 20 k-means centres of 200 draws at σ = 1.5, 59.2 / 45.1 % and 91.1 / 72.0 %.
 """
 
 from __future__ import annotations
