@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=1
+- test=false
+- model.dropout_masks=uniform
