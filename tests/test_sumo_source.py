@@ -75,3 +75,28 @@ def test_synth_source_reads_the_generated_tiny_preset(tmp_path: Path) -> None:
     assert samples, "tiny should give at least one 8 s window"
     assert sum(int(s.is_target.sum()) for s in samples) > 0
     assert (tmp_path / "synth" / "tiny-seed0" / "scenario_000").is_dir()
+
+
+def test_extra_train_seeds_join_training_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every split of an extra seed is trained on; validation and test stay the evaluated seed's."""
+    monkeypatch.setattr(SynthSource, "_load_own", lambda self, split: [f"{self.seed}/{split}"])
+    src = SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_seeds=[1, 2])
+    assert src.load("train") == ["0/train", "1/train", "1/val", "1/test", "2/train", "2/val", "2/test"]
+    assert src.load("val") == ["0/val"] and src.load("test") == ["0/test"]
+    assert SynthSource("tiny", 0, tmp_path, WINDOWS).load("train") == ["0/train"]
+    with pytest.raises(ValueError, match="exclude the evaluated preset's seed 0"):
+        SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_seeds=[1, 0])
+    with pytest.raises(ValueError, match="distinct"):
+        SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_seeds=[1, 1])
+
+
+
+@pytest.mark.parametrize("edited, changes", [("generate.py", True), ("demand.py", True), ("source.py", False)])
+def test_fingerprint_covers_the_generator_not_its_loader(monkeypatch: pytest.MonkeyPatch, edited: str,
+                                                        changes: bool) -> None:
+    """Editing a simulation module changes the fingerprint; editing the loader module does not."""
+    before = generator_fingerprint()
+    read_bytes = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes",
+                        lambda self: read_bytes(self) + (b"# edited" if self.name == edited else b""))
+    assert (generator_fingerprint() != before) is changes

@@ -8,6 +8,7 @@ source:
   windows: ${data.windows}
   jobs: 1  # networks simulated in parallel on first use (same bytes for any value)
   read_jobs: 2  # processes reading the generated scenarios on a cache miss (the same samples for any value)
+  extra_train_seeds: []  # more simulations of the preset, every scenario trained on (val / test stay seed's)
 windows:
   obs_len: 15  # 3 s at 5 Hz
   pred_len: 25  # 5 s

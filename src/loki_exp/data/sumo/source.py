@@ -21,11 +21,12 @@ import shutil
 import tempfile
 from importlib.metadata import version
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from loki_exp.data.batch import SceneSample
 from loki_exp.data.cache import interprocess_lock, lock_path
 from loki_exp.data.loki import LokiSource
+from loki_exp.data.schema import SPLITS
 from loki_exp.data.sumo.generate import MANIFEST, generate
 from loki_exp.data.sumo.presets import get_preset
 from loki_exp.data.windows import WindowConfig
@@ -34,9 +35,13 @@ log = logging.getLogger(__name__)
 
 
 def generator_fingerprint() -> str:
-    """Hash of this package's sources and the SUMO version: changes whenever the output could."""
+    """Hash of the generator's sources and the SUMO version: changes whenever the output could.
+
+    This module only finds, generates and reads the folder, so its own source is left out: a
+    change to how presets are loaded does not make every user regenerate them.
+    """
     digest = hashlib.sha256(f"eclipse-sumo {version('eclipse-sumo')}".encode())
-    for path in sorted(Path(__file__).parent.glob("*.py")):
+    for path in sorted(p for p in Path(__file__).parent.glob("*.py") if p.name != Path(__file__).name):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
@@ -95,14 +100,25 @@ def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs
 
 
 class SynthSource:
-    """SampleSource of the SUMO-generated LOKI-format benchmark (``conf/data/synth.yaml``)."""
+    """SampleSource of the SUMO-generated LOKI-format benchmark (``conf/data/synth.yaml``).
+
+    ``extra_train_seeds``: more simulations of the same preset (other networks and traffic, one
+    per seed) whose every scenario joins the training split, so the training set grows while
+    validation and test stay those of ``seed``.
+    """
 
     def __init__(self, preset: str, seed: int, cache_dir: str | Path | None,
-                 windows: WindowConfig | Mapping[str, Any], jobs: int = 1, read_jobs: int = 2) -> None:
+                 windows: WindowConfig | Mapping[str, Any], jobs: int = 1, read_jobs: int = 2,
+                 extra_train_seeds: Sequence[int] = ()) -> None:
         if cache_dir is None:
             raise ValueError("SynthSource needs a cache_dir to generate its preset into (paths.cache_dir)")
+        extra_train_seeds = [int(s) for s in extra_train_seeds]
+        if seed in extra_train_seeds or len(set(extra_train_seeds)) < len(extra_train_seeds):
+            raise ValueError(f"extra_train_seeds={extra_train_seeds} must be distinct and exclude the "
+                             f"evaluated preset's seed {seed}: its validation and test scenarios would be trained on")
         self.preset, self.seed, self.cache_dir, self.jobs = preset, seed, Path(cache_dir), jobs
         self.windows, self.read_jobs = windows, read_jobs
+        self.extra_train = [SynthSource(preset, s, cache_dir, windows, jobs, read_jobs) for s in extra_train_seeds]
         self._source: LokiSource | None = None
 
     @property
@@ -111,8 +127,18 @@ class SynthSource:
         return ensure_generated(self.preset, self.seed, self.cache_dir, self.jobs)
 
     def load(self, split: str) -> list[SceneSample]:
-        """Samples of ``split``; the preset's lock is held until they are in memory, so no other
-        process can replace the folder while its files are fingerprinted or read."""
+        """Samples of ``split`` (for ``train``, with every split of the extra training seeds)."""
+        samples = self._load_own(split)
+        if split != "train" or not self.extra_train:
+            return samples
+        extra = [sample for source in self.extra_train for part in SPLITS for sample in source.load(part)]
+        log.info("training split: %d windows of seed %d and %d of extra_train_seeds %s", len(samples),
+                 self.seed, len(extra), [source.seed for source in self.extra_train])
+        return samples + extra
+
+    def _load_own(self, split: str) -> list[SceneSample]:
+        """Samples of ``split`` of this seed; the preset's lock is held until they are in memory, so
+        no other process can replace the folder while its files are fingerprinted or read."""
         if self._source is None:
             get_preset(self.preset)
             with preset_lock(self.preset, self.seed, self.cache_dir):
