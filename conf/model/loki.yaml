@@ -16,7 +16,7 @@ trajectory_sizes: [93, 80, 40, 2]  # trajectory_predictor
 lambda_gpn: 1.0  # supplement §C.1: lambda_1
 lambda_intent: 100.0  # lambda_2
 lambda_traj: 200.0  # lambda_3
-alpha_kl: 1.0  # alpha_1
+alpha_kl: 4.0  # alpha_1; the paper's 1 in units it does not give; 4 chosen on validation over 1, 8, 16 (models.loki docstring)
 alpha_goal: 1.0  # alpha_2
 alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
 mode_distance: squared  # of that term: squared (the conditional mean) | euclidean (the geometric median, FDE-optimal)
@@ -27,7 +27,7 @@ pedestrian_goal_teacher_forcing: null  # pedestrians' own fraction (null: goal_t
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 1.5  # z ~ N(0, 1.5²) for N > 1, chosen on validation with goal_candidates (docstring); the paper's 1.1
 goal_candidates: 200  # N > 1: the N k-means centres of M = 200 draws (goal_selection; docstring); null = N draws (the paper)
-pedestrian_sigma_multi: null  # pedestrians' sigma for N > 1 (null: sigma_multi); 3 and 4 measured on validation: worse vehicles (docstring)
+pedestrian_sigma_multi: 2.0  # pedestrians' sigma for N > 1 (null: sigma_multi); 2.0 chosen on validation over 1.5 and 2.5 at alpha_kl 4 (docstring)
 vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
 pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)
 # Choices where the paper is silent (loki_exp.models.loki docstring gives the measured effect of each):

@@ -1,0 +1,7 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=42
+- data.source.extra_train_seeds=[1,2]
+- epochs=10
+- val_every=10
+- test=false
