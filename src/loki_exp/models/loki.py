@@ -8,7 +8,8 @@ Per agent i (all scenes of a batch in one graph, K goal samples stacked as K cop
    agent is absent leave the state unchanged. Output c_i (64).
 2. **Long-term goal proposal network** (:class:`GoalCVAE`; 2→8→16→16, 80→8→50→32, 80→1024→512→1024→2):
    training conditions on the ground-truth endpoint G_i; test samples G_i ~ D([c_i, z]) with the
-   truncation trick z ~ N(0, σ²), σ = 0 for N = 1, σ = 1.1 for N = 20 in the paper (2.0 here, below).
+   truncation trick z ~ N(0, σ²), σ = 0 for N = 1, σ = 1.1 for N = 20 in the paper (here 1.5, and
+   2.0 for pedestrians, below).
 3. **Scene graph + prediction module**, decoder state h_i⁰ = [c_i, E_d(G_i)] (80), for each future step k:
 
    * edge attributes e_ij = MLP(8 → 16 → 16)(Δp_ij, v_j, v_i, v_j − v_i), recomputed from the current
@@ -84,6 +85,31 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   term the z = 0 goal of a resting car is "stay" (92 % of the cars last seen stopped are kept
   within 1 m against 43 %; ``by_action --stage val``), which the intention heads read, but moving
   agents' N = 1 goals fall short; the pedestrians' N = 20 goals spread better.
+* **KL weight** (``alpha_kl`` = α1 = 4; paper: 1): the paper gives α1 = α2 = 1 but not the units of
+  G, and the balance of the two terms depends on them (here offsets from the constant-velocity
+  endpoint in metres for vehicles and 0.25 m for pedestrians; at α1 = 4 training ends with a
+  reconstruction term of ~5 units² and a KL of ~1.6 nats, at 16 ~19 and ~0.5). At α1 = 1 the
+  posterior held more than the prior's draws reproduce: of the 20 goals of a car last seen stopped,
+  6.3 % end within 1 m, while 72.6 % of those cars do (α1 = 16: 12.2 %; parked cars 8.4 → 60.9 %;
+  pedestrians' draws 5.1 % against their truth's 5.0 %; ``by_action --stage val``). The main job's
+  recipe, one thread, validation, N = 1 vehicles / pedestrians, N = 20 at σ = 1.5, vehicle intention
+  accuracy / balanced accuracy (``results/probes/ours_ic_sg_alpha_kl_*``):
+
+  ======  ===============================================  ===============================================
+  α1      seed 42                                          seed 1
+  ======  ===============================================  ===============================================
+  1       2.547 / 0.458 m, 1.145 / 0.267 m, 73.2 / 61.2 %  2.554 / 0.479 m, 1.175 / 0.278 m, 76.1 / 61.2 %
+  4       2.537 / 0.457 m, 1.033 / 0.252 m, 72.8 / 57.8 %  2.517 / 0.469 m, 0.992 / 0.269 m, 76.7 / 61.3 %
+  8       2.568 / 0.461 m, 0.926 / 0.252 m, 75.3 / 57.2 %
+  16      2.543 / 0.471 m, 0.902 / 0.264 m, 73.8 / 57.2 %  2.563 / 0.488 m, 0.834 / 0.254 m, 76.4 / 60.2 %
+  ======  ===============================================  ===============================================
+
+  Larger weights help the vehicles' N = 20 most and cost pedestrians 2-3 % at N = 1 (16, both
+  seeds); 4 is the weight that costs no N = 1 figure in either seed. With it the pedestrians' N = 20
+  σ was chosen again (``pedestrian_sigma_multi``; vehicles keep 1.5; ``python -m loki_exp.evaluate
+  RUN --stage val --set model.pedestrian_sigma_multi=S``): S = 1.5 / 2.0 / 2.5 gave pedestrians
+  0.252 / **0.246** / 0.253 m (seed 42) and 0.269 / **0.251** / 0.249 m (seed 1), vehicles 1.033 /
+  1.060 / 1.066 and 0.992 / 0.998 / 0.994 m: 2.0. (α1 = 16 with S = 2.5: pedestrians 0.246 / 0.239 m.)
 * **Goal teacher forcing** (``goal_teacher_forcing``, paper: 1): the paper decodes the ground-truth
   goal in training. Decoding the z = 0 goal for half of the agents gave a better N = 1 (3.00 vs
   3.19 m on vehicles) but a worse N = 20 (2.40 vs 2.23 m minADE): the default follows the paper.
@@ -98,10 +124,11 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   0.270 / 2.227 m; M = 400 at σ = 1.5: 1.232 / 0.270 / 2.079 m. Default M = 200, σ = 1.5.
   ``pedestrian_sigma_multi`` gives pedestrians a σ of their own (without candidates, σ_ped = 3 / 4
   gave pedestrians 0.282 / 0.285 m against 0.286 m but vehicles 1.467 / 1.470 m against 1.435 m:
-  pedestrians' futures reach vehicles through the scene graph), so it stays null. With the
+  pedestrians' futures reach vehicles through the scene graph), so it stayed null at α1 = 1. With the
   candidates (the main job's checkpoint at k = 8, validation, ``python -m loki_exp.evaluate RUN --stage
   val --set model.pedestrian_sigma_multi=S``) S = 2.0 / 2.5 gave pedestrians 0.256 / 0.261 m against
   0.269 m at σ = 1.5, vehicles 1.295 / 1.305 m against 1.244 m: the same trade.
+  At α1 = 4 the pedestrians' default is 2.0 (the KL weight, above).
 * **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
   agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
   lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
@@ -208,6 +235,13 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   default recipe on two threads, whose own figures are 2.691 / 0.492 m, 1.262 / 0.283 m,
   73.3 / 56.7 %): 2.841 / 0.515 m, 1.144 / 0.283 m, 77.6 / 59.8 %. About 5 % worse at N = 1, no worse
   at N = 20: more scenarios are not what the remaining gap to the targets needs.
+* More training scenarios (``data.source.extra_train_seeds=[1,2]``: two more simulations of the
+  ``small`` preset, on other networks, 3.7x the training windows, validation and test unchanged;
+  ``epochs=10 val_every=10``, the same number of steps; seed 42, one thread;
+  ``results/probes/ours_ic_sg_extra_train_seeds_1_2_epochs10_seed42``): 2.641 / 0.476 m, 1.059 /
+  0.254 m, 70.3 / 58.3 % against 2.547 / 0.458 m, 1.145 / 0.267 m, 73.2 / 61.2 %. Worse at N = 1:
+  validation and test share seed 0's four networks with its training split, and other networks'
+  traffic does not stand in for them at this budget.
 * An exponential moving average of the weights (Lightning's ``EMAWeightAveraging``, decay 0.99, for
   validation and the checkpoints; ``+callbacks.ema._target_=lightning.pytorch.callbacks.EMAWeightAveraging
   +callbacks.ema.decay=0.99``, seed 42, one thread, ``results/probes/ours_ic_sg_ema_099_seed42``):

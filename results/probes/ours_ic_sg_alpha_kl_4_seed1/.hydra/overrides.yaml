@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=1
+- model.alpha_kl=4
+- test=false
