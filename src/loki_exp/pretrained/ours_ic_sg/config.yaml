@@ -44,7 +44,7 @@ model:
   lambda_gpn: 1.0
   lambda_intent: 100.0
   lambda_traj: 200.0
-  alpha_kl: 1.0
+  alpha_kl: 4.0
   alpha_goal: 1.0
   alpha_mode: 1.0
   mode_distance: squared
@@ -55,7 +55,7 @@ model:
   sigma_single: 0.0
   sigma_multi: 1.5
   goal_candidates: 200
-  pedestrian_sigma_multi: null
+  pedestrian_sigma_multi: 2.0
   vehicle_scale: 1.0
   pedestrian_scale: 0.25
   agent_frame: true
@@ -71,6 +71,7 @@ model:
   intention_persistence: 4.0
   intention_dropout: 0.3
   goal_dropout: 0.0
+  dropout_masks: bernoulli
   intent_weight_power: 0.5
   agent_radius: 20.0
   road_radius: 35.0
