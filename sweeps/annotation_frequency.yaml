@@ -17,16 +17,10 @@ threads: 1
 # N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
 trainer:
   num_sanity_val_steps: 0
-# The committed runs (results/runs/annotation_frequency/cpu-2026-12-20-{a,b,c,d}) were made when the
-# LOKI vehicles' base averaged 1 velocity (conf/model/loki.yaml cv_k_vehicle, 3 since 2026-12-20)
-# and the goal network's KL weight was 1 with one N = 20 sigma for both types (4 and a pedestrians'
-# 2.0 since 2026-12-22); pinned to those so that they are this config's results (the pedestrians'
-# base is the default 8). Remove the pin when the sweep is rerun at the default.
-model:
-  cv_k_vehicle: 1
-  alpha_kl: 1.0
-  pedestrian_sigma_multi: null
-
+# The model runs at conf/model/loki.yaml's defaults. The committed runs
+# (results/runs/annotation_frequency/cpu-2026-12-20-{a,b,c,d}) predate three of them (cv_k_vehicle 1,
+# alpha_kl 1, one N = 20 sigma for both types); their rerun at the defaults is
+# multirun/annotation_frequency/cpu-2026-12-22 (sweeps/README.md, "Tenth session").
 hydra:
   mode: MULTIRUN
   sweep:
