@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- threads=1
+- seed=42
+- model.position_weight=0.25
+- test=false

@@ -1,3 +1,0 @@
-- +experiment=ours
-- seed=1
-- launcher=joblib

@@ -1,3 +1,0 @@
-- +experiment=ours
-- seed=2
-- launcher=joblib

@@ -1,3 +1,0 @@
-- +experiment=ours
-- seed=3
-- launcher=joblib

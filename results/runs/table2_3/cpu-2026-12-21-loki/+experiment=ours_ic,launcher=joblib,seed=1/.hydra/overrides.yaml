@@ -1,3 +1,0 @@
-- +experiment=ours_ic
-- seed=1
-- launcher=joblib

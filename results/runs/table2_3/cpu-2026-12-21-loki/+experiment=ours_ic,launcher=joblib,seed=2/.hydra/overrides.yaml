@@ -1,3 +1,0 @@
-- +experiment=ours_ic
-- seed=2
-- launcher=joblib

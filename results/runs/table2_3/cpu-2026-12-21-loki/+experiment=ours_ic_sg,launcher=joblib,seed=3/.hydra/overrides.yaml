@@ -1,3 +1,0 @@
-- +experiment=ours_ic_sg
-- seed=3
-- launcher=joblib
