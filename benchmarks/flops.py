@@ -145,10 +145,14 @@ class Bench:
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=float(cfg.system.lr))
         self.params = sum(p.numel() for p in self.model.parameters())
 
-    def train_step(self) -> None:
+    def train_step(self, before_update: Callable[[torch.nn.Module], None] | None = None) -> None:
+        """loss + backward + Adam; ``before_update(model)`` runs between the backward and the
+        update (``two_cores.py``'s gradient averaging)."""
         self.model.train()
         self.optimizer.zero_grad()
         self.model.loss(self.batch)["total"].backward()
+        if before_update is not None:
+            before_update(self.model)
         self.optimizer.step()
 
     def predict(self) -> None:

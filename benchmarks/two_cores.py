@@ -10,6 +10,11 @@ Each round runs three set-ups one after the other, so that they see the same mac
 * ``side by side``: two one-thread processes released together by a barrier, each timing its own
   steps; their throughputs are summed. This is how the sweeps use two cores (``threads: 1`` per
   job, two jobs at once).
+* ``data parallel``: two one-thread processes that share each step: each computes the loss and
+  gradients of half the batch, the gradients are averaged over both (one ``all_reduce`` of a flat
+  buffer over gloo, as DDP's single bucket does for LOKI's 5 MB of parameters, without DDP's
+  overlap of the reduction with the backward), and each applies the same Adam step. Throughput is
+  the full batch per shared step. This is what one run gets from ``trainer=ddp_cpu``.
 
 A step is the training step of ``benchmarks/flops.py`` (``loss`` + backward + Adam on a batch of
 ``--batch-size`` scenes x ``--agents`` agents), timed for ``--seconds`` after two warm-up steps, in a
@@ -25,46 +30,100 @@ the shared cache take from two processes).
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing as mp
+import os
 import statistics
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from flops import add_overrides_argument  # noqa: E402  (the workers are spawned: they set their own threads)
 
-SETUPS: dict[str, tuple[int, int]] = {  # name -> (processes, torch threads per process)
-    "one thread": (1, 1),
-    "two threads": (1, 2),
-    "side by side": (2, 1),
+
+@dataclass(frozen=True)
+class Setup:
+    processes: int
+    threads: int  # torch threads per process
+    shared: bool = False  # the processes share each step (data parallel) instead of running their own
+
+
+SETUPS: dict[str, Setup] = {
+    "one thread": Setup(1, 1),
+    "two threads": Setup(1, 2),
+    "side by side": Setup(2, 1),
+    "data parallel": Setup(2, 1, shared=True),
 }
 
 
-def time_steps(args: argparse.Namespace, threads: int, barrier, results) -> None:
-    """One process: build the benchmark, warm up, wait for the others, then time steps for ``args.seconds``."""
+def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, barrier, results) -> None:
+    """One process: build the benchmark, warm up, wait for the others, then time steps for
+    ``args.seconds``; puts the scenes per second it accounts for (summed over the processes)."""
     import torch
+    import torch.distributed as dist
 
     from flops import Bench
 
-    torch.set_num_threads(threads)
-    bench = Bench(args.experiment, args)
+    torch.set_num_threads(setup.threads)
+    scenes = args.batch_size // setup.processes if setup.shared else args.batch_size
+    bench = Bench(args.experiment, argparse.Namespace(**{**vars(args), "batch_size": scenes}))
+    step = bench.train_step
+    if setup.shared:
+        dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=setup.processes)
+        step = partial(bench.train_step, before_update=average_gradients)
+    warm_up = time.perf_counter()
     for _ in range(2):
-        bench.train_step()
+        step()
+    per_step = torch.tensor([(time.perf_counter() - warm_up) / 2])
     barrier.wait()
-    steps, start = 0, time.perf_counter()
-    while steps < 3 or time.perf_counter() - start < args.seconds:
-        bench.train_step()
-        steps += 1
-    results.put(args.batch_size * steps / (time.perf_counter() - start))
+    if not setup.shared:
+        steps, start = 0, time.perf_counter()
+        while steps < 3 or time.perf_counter() - start < args.seconds:
+            step()
+            steps += 1
+        results.put(scenes * steps / (time.perf_counter() - start))
+        return
+    # Shared steps: every process makes the same number (a collective each), from the slower warm-up.
+    dist.all_reduce(per_step, op=dist.ReduceOp.MAX)
+    steps = max(3, math.ceil(args.seconds / float(per_step)))
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    longest = torch.tensor([time.perf_counter() - start])  # the slowest process's time is the run's
+    dist.all_reduce(longest, op=dist.ReduceOp.MAX)
+    dist.destroy_process_group()
+    results.put(args.batch_size * steps / float(longest) if rank == 0 else 0.0)
 
 
-def throughput(args: argparse.Namespace, processes: int, threads: int) -> float:
-    """Scenes per second of ``processes`` spawned processes of ``threads`` threads each, summed."""
+def average_gradients(model) -> None:
+    """Every process's gradients replaced by their mean over the processes: one flat buffer, one
+    ``all_reduce`` (DDP's reduction of a single bucket)."""
+    import torch
+    import torch.distributed as dist
+
+    grads = [p.grad for p in model.parameters() if p.grad is not None]
+    flat = torch.cat([g.reshape(-1) for g in grads])
+    dist.all_reduce(flat)
+    flat /= dist.get_world_size()
+    offset = 0
+    for g in grads:
+        g.copy_(flat[offset: offset + g.numel()].view_as(g))
+        offset += g.numel()
+
+
+def throughput(args: argparse.Namespace, setup: Setup) -> float:
+    """Scenes per second of ``setup``'s spawned processes, summed."""
     context = mp.get_context("spawn")
-    barrier, results = context.Barrier(processes), context.Queue()
-    workers = [context.Process(target=time_steps, args=(args, threads, barrier, results)) for _ in range(processes)]
+    barrier, results = context.Barrier(setup.processes), context.Queue()
+    store = tempfile.NamedTemporaryFile(prefix="two_cores_", delete=False).name
+    os.unlink(store)  # gloo's file store creates it
+    workers = [context.Process(target=time_steps, args=(args, setup, rank, store, barrier, results))
+               for rank in range(setup.processes)]
     for worker in workers:
         worker.start()
     rates = [results.get(timeout=600) for _ in workers]
@@ -90,7 +149,7 @@ def main() -> None:
           f"per step, {args.seconds:g} s per set-up, {args.rounds} round(s)")
     ratios: dict[str, list[float]] = {name: [] for name in SETUPS if name != "one thread"}
     for round_ in range(1, args.rounds + 1):
-        rates = {name: throughput(args, *setup) for name, setup in SETUPS.items()}
+        rates = {name: throughput(args, setup) for name, setup in SETUPS.items()}
         reference = rates["one thread"]
         parts = [f"{name} {rate:6.1f} scenes/s" for name, rate in rates.items()]
         for name in ratios:

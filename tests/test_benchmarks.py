@@ -45,9 +45,45 @@ def test_two_cores_reports_both_ways_against_one_thread(monkeypatch, capsys):
     assert all(name in round_line for name in two_cores.SETUPS)
     median = next(line for line in out.splitlines() if "median against one thread" in line)
     ratios = [float(part.split()[-2]) for part in median.split(":", 1)[1].split(";")]
-    assert len(ratios) == 2 and all(r >= 0 for r in ratios)  # a busy machine can starve two threads to ~0.00 x
+    assert len(ratios) == 3 and all(r >= 0 for r in ratios)  # a busy machine can starve two threads to ~0.00 x
     args = two_cores.argparse.Namespace(experiment="ours_ic_sg", batch_size=2, agents=4, seconds=0.1, samples=20)
-    assert two_cores.throughput(args, processes=2, threads=1) > 0  # scenes per second, summed over both
+    assert two_cores.throughput(args, two_cores.Setup(2, 1)) > 0  # scenes per second, summed over both
+
+
+def gradient_of_rank(rank: int, store: str, results) -> None:
+    """A spawned process: the gradient of 3 x its rank + 1 times a fixed linear model's output sum,
+    before and after :func:`two_cores.average_gradients` over two processes."""
+    import torch
+    import torch.distributed as dist
+
+    import two_cores
+
+    torch.distributed.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=2)
+    model = torch.nn.Linear(2, 1)
+    with torch.no_grad():
+        model.weight.copy_(torch.tensor([[1.0, -1.0]]))
+    ((3 * rank + 1) * model(torch.tensor([[1.0, 2.0]])).sum()).backward()
+    own = model.weight.grad.clone()
+    two_cores.average_gradients(model)
+    results.put((rank, own.tolist(), model.weight.grad.tolist(), model.bias.grad.tolist()))
+    dist.destroy_process_group()
+
+
+def test_data_parallel_processes_step_on_the_mean_of_their_gradients(tmp_path):
+    import multiprocessing as mp
+
+    context = mp.get_context("spawn")
+    results = context.Queue()
+    workers = [context.Process(target=gradient_of_rank, args=(rank, str(tmp_path / "store"), results))
+               for rank in (0, 1)]
+    for worker in workers:
+        worker.start()
+    got = dict((r[0], r[1:]) for r in (results.get(timeout=120) for _ in workers))
+    for worker in workers:
+        worker.join()
+    assert got[0][0] == [[1.0, 2.0]] and got[1][0] == [[4.0, 8.0]]  # d/dw of k * (w . x + b) = k x
+    for rank in (0, 1):  # both now hold the mean: (1 + 4) / 2 x, bias (1 + 4) / 2
+        assert got[rank][1] == [[2.5, 5.0]] and got[rank][2] == [2.5]
 
 
 def test_benchmarks_build_the_experiment_with_its_overrides():

@@ -231,12 +231,16 @@ def test_ethucy_experiments_take_their_epochs_from_the_chosen_schedule(experimen
 
 @pytest.mark.slow
 def test_two_process_ddp_counts_every_target_once(tmp_path: Path) -> None:
-    """DDP on two CPU processes (gloo): the summed metric states count each test target once."""
-    run_in_process(SEARCHPATH, "+experiment=tiny_a", "trainer=ddp", "trainer.accelerator=cpu", "trainer.devices=2",
-                   "trainer.strategy=ddp_spawn_find_unused_parameters_true", "trainer.max_epochs=1",
-                   f"hydra.run.dir={tmp_path}")
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["test/N1/count/all"] == 24 and metrics["val/N1/count/all"] == 24  # 12 per process
+    """DDP on two CPU processes (gloo, ``trainer=ddp_cpu``): the summed metric states count each
+    validation and test target once, as one process does, on splits of odd size (5 and 3 windows),
+    where a padding sampler would score a window twice."""
+    counts = {}
+    for name, trainer in (("one", ()), ("two", ("trainer=ddp_cpu",))):
+        run_in_process(SEARCHPATH, "+experiment=tiny_a", *trainer, "trainer.max_epochs=1", "data.source.num_val=5",
+                       "data.source.num_test=3", f"hydra.run.dir={tmp_path / name}")
+        metrics = json.loads((tmp_path / name / "metrics.json").read_text())
+        counts[name] = (metrics["val/N1/count/all"], metrics["test/N1/count/all"])
+    assert counts["two"] == counts["one"] and counts["one"][0] > counts["one"][1] > 0
 
 
 @pytest.mark.parametrize(("launcher", "target"), [

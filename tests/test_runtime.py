@@ -39,6 +39,23 @@ def test_keeping_freed_memory_removes_the_page_faults_of_repeated_allocations() 
     assert cached < default / 3
 
 
+# A process that set the allocator starts another (trainer=ddp_cpu spawns its workers) and prints
+# the faults of the churn in that child, which sets nothing itself.
+CHILD = """
+import subprocess, sys
+from loki_exp import runtime
+assert runtime.keep_freed_memory(1024)
+child = subprocess.run([sys.executable, "-c", sys.argv[1], "default"], capture_output=True, text=True, check=True)
+print(child.stdout.split()[-1])
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_processes_started_after_the_allocator_setting_keep_freed_memory_too() -> None:
+    done = subprocess.run([sys.executable, "-c", CHILD, CHURN], capture_output=True, text=True, check=True)
+    assert int(done.stdout.split()[-1]) < faults("default") / 3
+
+
 @pytest.mark.parametrize(("cores", "jobs", "load", "expected"), [
     (2, 1, 0.1, 2),   # an idle 2-core machine: both cores
     (2, 1, 1.2, 1),   # the other core busy (another training): one

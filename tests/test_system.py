@@ -136,3 +136,26 @@ def test_bev_plots_reach_tensorboard_and_summary_table_shows_the_numbers(tmp_pat
     text = console.export_text()
     assert "0.610" in text and "0.340" in text and "87.5" in text
     assert [line.split("│")[2].strip() for line in text.splitlines() if line.startswith("│ turn")] == ["-"]
+
+
+class DataParallelTrainer:
+    """What the data module reads of a trainer: its place among ``world_size`` processes."""
+
+    def __init__(self, world_size: int, global_rank: int) -> None:
+        self.world_size, self.global_rank, self.current_epoch = world_size, global_rank, 0
+
+
+def test_data_parallel_processes_split_each_step_and_score_each_window_once() -> None:
+    dm = SceneDataModule(RandomScenes(num_train=12, num_val=5, num_test=3), batch_size=4, eval_batch_size=2)
+    dm.setup()
+    shards = {}
+    for rank in (0, 1):
+        dm.trainer = DataParallelTrainer(2, rank)
+        assert dm.train_dataloader().batch_size == 2  # 4 scenes per step over two processes
+        loader = dm.val_dataloader()
+        shards[rank] = list(loader.sampler)
+        assert sum(batch.num_scenes for batch in loader) == len(shards[rank])
+    assert shards == {0: [0, 2, 4], 1: [1, 3]}  # no window repeated to even out the shares
+    dm.trainer = DataParallelTrainer(3, 0)
+    with pytest.raises(ValueError, match="batch_size=4 scenes per step cannot be split over 3"):
+        dm.train_dataloader()

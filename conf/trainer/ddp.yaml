@@ -2,6 +2,9 @@
 # process with hydra.run.dir pointing at this run's folder; inside a Hydra multirun that breaks the
 # sweep layout (Lightning#11300, hydra#2070): sweep with `launcher=slurm` and
 # hydra.launcher.tasks_per_node == trainer.devices, or use trainer.strategy=ddp_spawn.
+# data.batch_size counts the scenes of one optimiser step over all processes (each batches its share),
+# and evaluation splits its windows without repeating any (data.datamodule.EvaluationShard).
+# Several CPU cores instead of GPUs: trainer=ddp_cpu.
 defaults:
   - default
   - _self_

@@ -53,7 +53,12 @@ def keep_freed_memory(cache_mb: int) -> bool:
     done = bool(mallopt(M_MMAP_THRESHOLD, size)) and bool(mallopt(M_TRIM_THRESHOLD, 2 * size))
     if not done:
         log.info("allocator_cache_mb=%s: mallopt refused the thresholds; allocator left as it is", cache_mb)
-    return done
+        return False
+    # The same thresholds for the processes this one starts (trainer=ddp_cpu spawns its workers):
+    # glibc reads them from the environment at start-up.
+    os.environ.setdefault("MALLOC_MMAP_THRESHOLD_", str(size))
+    os.environ.setdefault("MALLOC_TRIM_THRESHOLD_", str(2 * size))
+    return True
 
 
 def parallel_jobs(launcher: Mapping | None) -> int:

@@ -16,7 +16,7 @@ from typing import Any, Protocol, Sequence
 
 import lightning as L
 import torch
-from torch.utils.data import DataLoader, Sampler
+from torch.utils.data import DataLoader, DistributedSampler, Sampler
 
 from loki_exp.data.augment import mirror_sample
 from loki_exp.data.batch import SceneSample, collate_scenes
@@ -67,8 +67,28 @@ class EpochSeededSampler(Sampler[int]):
         return self.draws
 
 
+class EvaluationShard(DistributedSampler):
+    """One process's share of an evaluation split under data parallelism: every ``num_replicas``-th
+    window from ``rank``, without the padding :class:`DistributedSampler` adds (it repeats windows
+    so that every process gets as many, and a repeated window would be scored twice by the summed
+    metric states). Being a ``DistributedSampler``, Lightning keeps it instead of wrapping its own."""
+
+    def __init__(self, dataset: Sequence, num_replicas: int, rank: int) -> None:
+        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=False)
+
+    def __iter__(self):
+        return iter(range(self.rank, len(self.dataset), self.num_replicas))
+
+    def __len__(self) -> int:
+        return len(range(self.rank, len(self.dataset), self.num_replicas))
+
+
 class SceneDataModule(L.LightningDataModule):
-    """Batches scenes of a :class:`SampleSource`; ``batch_size`` counts scenes (paper: 32).
+    """Batches scenes of a :class:`SampleSource`; ``batch_size`` counts the scenes of one optimiser
+    step (paper: 32), over all processes of a data-parallel run (``trainer=ddp``, ``ddp_cpu``): each
+    of W processes batches ``batch_size / W`` of them, and Lightning's wrapper of the training
+    sampler deals each process every W-th draw of the same epoch order, so a step sees the scenes a
+    single process would batch. ``eval_batch_size`` is per process (it changes no number).
 
     ``mirror``: training draws from every window and its mirror image (:mod:`loki_exp.data.augment`),
     as many windows per epoch as without it.
@@ -138,7 +158,12 @@ class SceneDataModule(L.LightningDataModule):
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         samples: list[SceneSample] = list(self.samples[split])
-        sampler = None
+        trainer = self.trainer
+        processes = trainer.world_size if trainer is not None else 1
+        if self.batch_size % processes:
+            raise ValueError(f"data.batch_size={self.batch_size} scenes per step cannot be split over "
+                             f"{processes} data-parallel processes; expected a multiple of {processes}")
+        sampler = EvaluationShard(samples, processes, trainer.global_rank) if processes > 1 else None
         if shuffle:
             draws = len(samples)
             if self.mirror:
@@ -147,11 +172,10 @@ class SceneDataModule(L.LightningDataModule):
             if self.oversample:
                 weights = torch.tensor([s.oversample_weight for s in samples], dtype=torch.double)
             sampler = EpochSeededSampler(len(samples), self.seed, weights, draws)
-            trainer = self.trainer
             sampler.set_epoch(trainer.current_epoch if trainer is not None else 0)  # a resumed run's epoch
         return DataLoader(
             samples,
-            batch_size=self.batch_size if split == "train" else self.eval_batch_size,
+            batch_size=self.batch_size // processes if split == "train" else self.eval_batch_size,
             sampler=sampler,
             collate_fn=self.collate,
             num_workers=self.num_workers,

@@ -242,6 +242,13 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   0.254 m, 70.3 / 58.3 % against 2.547 / 0.458 m, 1.145 / 0.267 m, 73.2 / 61.2 %. Worse at N = 1:
   validation and test share seed 0's four networks with its training split, and other networks'
   traffic does not stand in for them at this budget.
+* ``position_weight`` 0.25 at the KL weight 4 (seed 42, one thread, validation;
+  ``results/probes/ours_ic_sg_position_weight_025_seed42``): 2.500 / 0.459 m, 0.993 / 0.248 m,
+  72.0 / 58.8 % against the default's 2.537 / 0.457 m, 1.060 / 0.246 m, 72.8 / 57.8 % (N = 20 at
+  σ_ped 2.0): vehicles 6 % better at N = 20 and 1.5 % at N = 1, lane changes 8 % worse at N = 1
+  (3.033 against 2.820 m), pedestrians unchanged. One seed, and the vehicles' N = 20 moves by
+  about 4 % between seeds: left off. (The pedestrians' N = 20 was its reason: their ground-truth
+  goal decodes to 0.317 m, worse than the best of their 20 goals, ``goal_bounds`` below.)
 * An exponential moving average of the weights (Lightning's ``EMAWeightAveraging``, decay 0.99, for
   validation and the checkpoints; ``+callbacks.ema._target_=lightning.pytorch.callbacks.EMAWeightAveraging
   +callbacks.ema.decay=0.99``, seed 42, one thread, ``results/probes/ours_ic_sg_ema_099_seed42``):
