@@ -85,6 +85,9 @@ def test_code_version_follows_the_sources(tmp_path: Path, monkeypatch: pytest.Mo
     code_version.cache_clear()
     try:
         before = code_version()
+        (package / "datamodule.py").write_text((package / "datamodule.py").read_text() + "\n# changed\n")
+        code_version.cache_clear()
+        assert code_version() == before  # batches samples, builds none
         (package / "windows.py").write_text((package / "windows.py").read_text() + "\n# changed\n")
         code_version.cache_clear()
         assert code_version() != before

@@ -36,13 +36,18 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 MAGIC = b"loki-exp sample cache v1\n"
 DATA_PACKAGE = Path(__file__).resolve().parent
+#: ``loki_exp.data`` modules that batch cached samples but never build them: an edit of one would
+#: otherwise rebuild every user's cache (and a running sweep of older code would rebuild it back).
+NOT_BUILDING_SAMPLES = ("datamodule.py",)
 
 
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """SHA-256 over the ``loki_exp.data`` source files (names and bytes), sub-packages included."""
+    """SHA-256 over the ``loki_exp.data`` source files (names and bytes), sub-packages included,
+    except :data:`NOT_BUILDING_SAMPLES`."""
     digest = hashlib.sha256()
-    for path in sorted(DATA_PACKAGE.rglob("*.py")):
+    for path in sorted(p for p in DATA_PACKAGE.rglob("*.py") if p.relative_to(DATA_PACKAGE).as_posix()
+                       not in NOT_BUILDING_SAMPLES):
         digest.update(path.relative_to(DATA_PACKAGE).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
