@@ -14,7 +14,7 @@ from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, collate_scenes
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.goal_selection import kmeans_goals
-from loki_exp.models.loki import LokiModel, inverse_frequency_weights, oracle_intentions
+from loki_exp.models.loki import IntentionRows, LokiModel, inverse_frequency_weights, oracle_intentions
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -42,6 +42,22 @@ def neighbour_pair(batch: SceneBatch) -> tuple[int, int]:
     """(receiver, sender) of the first agent->agent edge."""
     send, recv = batch.edge_index_aa[:, 0].tolist()
     return recv, send
+
+
+def test_persistence_bias_raises_the_last_observed_actions_logit_outside_training_only():
+    is_vehicle = torch.tensor([True, True, False, True, False])
+    last = torch.tensor([0, 1, 1, 1, 0])  # Moving / Stopped for vehicles, Moving / Stopped for pedestrians
+    agents = IntentionRows.of(is_vehicle, last, torch.float32)
+    h = torch.randn(5, 80)
+    plain = model(seed=0)
+    biased = model(seed=0, vehicle_persistence_bias=2.5, pedestrian_persistence_bias=-1.0)
+    (plain_v, plain_p), (biased_v, biased_p) = (net.decoder.intention_logits(h, agents) for net in (plain, biased))
+    assert torch.allclose(biased_v - plain_v, 2.5 * torch.tensor([[1.0, 0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0, 0],
+                                                                  [0, 1.0, 0, 0, 0, 0, 0, 0]]))
+    assert torch.allclose(biased_p - plain_p, -1.0 * torch.tensor([[0, 1.0, 0, 0, 0], [1.0, 0, 0, 0, 0]]))
+    plain.train(), biased.train()  # no dropout in these heads (the constructor's default): training is deterministic
+    assert all(torch.equal(a, b) for a, b in zip(plain.decoder.intention_logits(h, agents),
+                                                 biased.decoder.intention_logits(h, agents)))
 
 
 # --------------------------------------------------------------------------------- learning

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from omegaconf import OmegaConf
 from hydra import compose, initialize_config_dir
 
 from loki_exp.__main__ import main as hydra_main
@@ -134,6 +135,18 @@ def test_evaluate_on_validation_with_a_changed_setting(finished_run: Path, capsy
     assert "val metrics" in capsys.readouterr().out
     assert evaluate_main([str(finished_run), "--set", "model.nosie=0.0"]) == 2
     assert "the run's config has no key 'model.nosie'" in capsys.readouterr().err
+
+
+def test_evaluate_overrides_change_keys_the_run_has_and_add_keys_it_predates() -> None:
+    from loki_exp.evaluate import apply_overrides
+
+    cfg = OmegaConf.create({"model": {"alpha": 1.0}})
+    merged = apply_overrides(cfg, ["model.alpha=2.0", "+model.beta=[1]"])
+    assert merged.model.alpha == 2.0 and list(merged.model.beta) == [1]
+    with pytest.raises(ValueError, match=r"has no key 'model\.beta' \(\+model\.beta=\.\.\. adds it\)"):
+        apply_overrides(cfg, ["model.beta=1"])
+    with pytest.raises(ValueError, match="has 'model.alpha' already; drop the"):
+        apply_overrides(cfg, ["+model.alpha=1"])
 
 
 def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsys) -> None:

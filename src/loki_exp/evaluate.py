@@ -96,14 +96,22 @@ _MISSING = object()
 
 
 def apply_overrides(cfg: DictConfig, overrides: Sequence[str]) -> DictConfig:
-    """``KEY=VALUE`` dotlist overrides of keys the run's config already has (a typo is an error)."""
+    """``KEY=VALUE`` dotlist overrides of keys the run's config already has (a typo is an error);
+    ``+KEY=VALUE`` adds a key the run's config predates (a setting added to the model since)."""
+    dotlist = []
     for item in overrides:
-        key, sep, _ = item.partition("=")
+        key, sep, value = item.partition("=")
+        adding = key.startswith("+")
+        key = key.removeprefix("+")
         if not sep or not key:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
-        if OmegaConf.select(cfg, key, default=_MISSING) is _MISSING:
-            raise ValueError(f"--set {item!r}: the run's config has no key {key!r}")
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE or +KEY=VALUE")
+        present = OmegaConf.select(cfg, key, default=_MISSING) is not _MISSING
+        if not adding and not present:
+            raise ValueError(f"--set {item!r}: the run's config has no key {key!r} (+{key}=... adds it)")
+        if adding and present:
+            raise ValueError(f"--set {item!r}: the run's config has {key!r} already; drop the +")
+        dotlist.append(f"{key}={value}")
+    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotlist))
 
 
 def default_output(run_dir: Path, stage: str, overrides: Sequence[str]) -> Path:

@@ -282,7 +282,36 @@ accuracy; persistence 80.9 / 65.6 %), while pedestrians, already ahead of persis
 against 90.1 / 68.8 %), peak at b = 3 (92.4 / 76.5 %). So the vehicle heads' departures from
 persistence carry no net signal: when a stopped car drives off depends mostly on its signal, which
 the model does not observe (LOKI annotates traffic lights in the camera view only; this model, as
-the paper's, has no traffic-light input). No bias is applied.
+the paper's, has no traffic-light input).
+
+That bias is now a switch, **persistence bias** (``vehicle_persistence_bias``,
+``pedestrian_persistence_bias``; paper: none; default 0, which every committed run used): outside
+training, b is added to the last observed action's logit (W + b I in the persistence prior; in
+training W is learnt and a fixed offset would only be learnt away). At KL weight 4 the vehicle
+heads' departures still carry no net signal, and the bias now takes them past persistence on
+validation. The main job's checkpoint (``outputs/main_job_kl4``, validation, N = 1, vehicles'
+accuracy / balanced accuracy, vehicle ADE; ``python -m loki_exp.evaluate RUN --stage val --set
++model.vehicle_persistence_bias=B``): b = 0 77.8 / 61.0 %, 2.556 m; b = 4 / 8 / 12 / 16: 81.9 /
+65.1, 83.2 / 66.4, 83.3 / 66.6, 83.2 / 66.6 %, 2.527 / 2.522 / 2.523 / 2.524 m; persistence 80.9 /
+65.6 %. The same b for pedestrians too (a patched checkpoint, W + b I in both heads) lowers their
+balanced accuracy from 76.0 % to 74.8 / 73.7 / 72.3 / 71.1 %, so they keep 0. With b = 12 (the
+best of both vehicle figures) for vehicles, validation / test (``results/probes/persistence_bias/``):
+
+=============  =======================================  =======================================
+checkpoint     validation: b = 12 (b = 0)               test: b = 12 (b = 0)
+=============  =======================================  =======================================
+main job       83.3 / 66.6 % (77.8 / 61.0), 2.523 m     76.2 / 61.3 % (69.6 / 55.0), 3.476 m
+               (2.556)                                  (3.505)
+sweep seed 1   81.4 / 65.7 % (76.7 / 61.3), 2.496 m     75.8 / 62.0 % (69.8 / 55.3), 3.320 m
+sweep seed 2   80.2 / 60.8 % (75.0 / 50.5), 2.560 m     75.8 / 60.9 % (67.5 / 54.9), 3.329 m
+sweep seed 3   81.9 / 66.0 % (73.7 / 59.3), 2.557 m     77.4 / 62.2 % (70.0 / 54.7), 3.342 m
+persistence    80.9 / 65.6 %                            75.9 / 62.7 %
+=============  =======================================  =======================================
+
+(Sweep seeds' ADE at b = 0: 3.344 / 3.344 / 3.346 m on test.) So on test the vehicles' intentions
+reach persistence's accuracy (75.8-77.4 against 75.9 %), and their balanced accuracy stays 0.5-1.8
+points below; the vehicle ADE gains 0.1-0.8 %, pedestrians do not move. Not yet the default: the committed LOKI runs would be re-scored with it first (a
+test-time switch: their checkpoints need no retraining).
 
 At the vehicles' k = 3 base (validation, seed 42; ``python -m loki_exp.results.goal_bounds RUN
 --stage val`` and ``python -m loki_exp.results.by_action RUN --stage val``): the vehicle heads reach
@@ -450,6 +479,8 @@ class SceneGraphDecoder(nn.Module):
         dropout_masks: str,
         agent_radius: float,
         road_radius: float,
+        vehicle_persistence_bias: float = 0.0,
+        pedestrian_persistence_bias: float = 0.0,
     ) -> None:
         super().__init__()
         # Persistence prior of each head: logits += W · one-hot(last observed action), W = gain · I at
@@ -457,6 +488,8 @@ class SceneGraphDecoder(nn.Module):
         self.intention_persistence = intention_persistence
         self.vehicle_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_VEHICLE_INTENTS))
         self.pedestrian_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_PEDESTRIAN_INTENTS))
+        # Outside training only: b added to the last observed action's logit (LokiModel docstring).
+        self.vehicle_persistence_bias, self.pedestrian_persistence_bias = vehicle_persistence_bias, pedestrian_persistence_bias
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
@@ -510,6 +543,12 @@ class SceneGraphDecoder(nn.Module):
         if self.intention_persistence:
             logits_v = logits_v + rows(self.vehicle_persistence, agents.vehicle_last_action)
             logits_p = logits_p + rows(self.pedestrian_persistence, agents.pedestrian_last_action)
+        if not self.training and self.vehicle_persistence_bias:
+            logits_v = logits_v + self.vehicle_persistence_bias * F.one_hot(
+                agents.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(logits_v)
+        if not self.training and self.pedestrian_persistence_bias:
+            logits_p = logits_p + self.pedestrian_persistence_bias * F.one_hot(
+                agents.pedestrian_last_action, schema.NUM_PEDESTRIAN_INTENTS).to(logits_p)
         return (logits_v.masked_fill(self.vehicle_untrained, UNTRAINED_LOGIT),
                 logits_p.masked_fill(self.pedestrian_untrained, UNTRAINED_LOGIT))
 
@@ -637,6 +676,8 @@ class LokiModel(ForecastModel):
         goal_in_decoder_input: bool = True,
         intention_in_state: bool = True,
         intention_persistence: float = 4.0,
+        vehicle_persistence_bias: float = 0.0,
+        pedestrian_persistence_bias: float = 0.0,
         intent_weight_power: float = 0.5,
         intention_dropout: float = 0.0,  # the table's stack (and older checkpoints' layout); the config sets 0.3
         goal_dropout: float = 0.0,
@@ -694,7 +735,8 @@ class LokiModel(ForecastModel):
             goal_in_decoder_input=goal_in_decoder_input, intention_in_state=intention_in_state,
             residual_velocity=residual_velocity, residual_base=residual_base, intention_persistence=intention_persistence,
             intention_dropout=intention_dropout, dropout_masks=dropout_masks, agent_radius=agent_radius,
-            road_radius=road_radius,
+            road_radius=road_radius, vehicle_persistence_bias=vehicle_persistence_bias,
+            pedestrian_persistence_bias=pedestrian_persistence_bias,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
