@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -25,8 +26,15 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
 
+def glibc_defaults() -> dict[str, str]:
+    """This environment without the allocator thresholds that an in-process run of the pipeline (an
+    earlier test) exported for the processes it starts."""
+    return {k: v for k, v in os.environ.items() if k not in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")}
+
+
 def faults(mode: str) -> int:
-    done = subprocess.run([sys.executable, "-c", CHURN, mode], capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-c", CHURN, mode], capture_output=True, text=True, check=True,
+                          env=glibc_defaults())
     return int(done.stdout.split()[-1])
 
 
@@ -52,7 +60,8 @@ print(child.stdout.split()[-1])
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 def test_processes_started_after_the_allocator_setting_keep_freed_memory_too() -> None:
-    done = subprocess.run([sys.executable, "-c", CHILD, CHURN], capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-c", CHILD, CHURN], capture_output=True, text=True, check=True,
+                          env=glibc_defaults())
     assert int(done.stdout.split()[-1]) < faults("default") / 3
 
 
