@@ -308,7 +308,11 @@ sweep seed 3   81.9 / 66.0 % (73.7 / 59.3), 2.557 m     77.4 / 62.2 % (70.0 / 54
 persistence    80.9 / 65.6 %                            75.9 / 62.7 %
 =============  =======================================  =======================================
 
-(Sweep seeds' ADE at b = 0: 3.344 / 3.344 / 3.346 m on test.) So on test the vehicles' intentions
+(Sweep seeds' ADE at b = 0: 3.344 / 3.344 / 3.346 m on test.) Without the scene graph (``ours_ic``,
+the sweep's seeds 1-3, validation) b = 12 gives 81.1 / 65.7, 80.9 / 65.6 and 81.1 / 65.7 %, which
+is persistence's 80.9 / 65.6 % (its vehicle ADE +3.1, −0.1 and −1.1 %): there the heads' confident
+departures are no better than none, while with the scene graph they beat persistence in three
+checkpoints of four; what the neighbours do tells when a resting car leaves. So on test the vehicles' intentions
 reach persistence's accuracy (75.8-77.4 against 75.9 %), and their balanced accuracy stays 0.5-1.8
 points below; the vehicle ADE gains 0.1-0.8 %, pedestrians do not move. Not yet the default: the committed LOKI runs would be re-scored with it first (a
 test-time switch: their checkpoints need no retraining).
