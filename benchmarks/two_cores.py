@@ -103,17 +103,13 @@ def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, ba
 def average_gradients(model) -> None:
     """Every process's gradients replaced by their mean over the processes: one flat buffer, one
     ``all_reduce`` (DDP's reduction of a single bucket)."""
-    import torch
     import torch.distributed as dist
+    from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
     grads = [p.grad for p in model.parameters() if p.grad is not None]
-    flat = torch.cat([g.reshape(-1) for g in grads])
+    flat = parameters_to_vector(grads)
     dist.all_reduce(flat)
-    flat /= dist.get_world_size()
-    offset = 0
-    for g in grads:
-        g.copy_(flat[offset: offset + g.numel()].view_as(g))
-        offset += g.numel()
+    vector_to_parameters(flat / dist.get_world_size(), grads)
 
 
 def throughput(args: argparse.Namespace, setup: Setup) -> float:

@@ -76,11 +76,14 @@ class EvaluationShard(DistributedSampler):
     def __init__(self, dataset: Sequence, num_replicas: int, rank: int) -> None:
         super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=False)
 
+    def _indices(self) -> range:
+        return range(self.rank, len(self.dataset), self.num_replicas)
+
     def __iter__(self):
-        return iter(range(self.rank, len(self.dataset), self.num_replicas))
+        return iter(self._indices())
 
     def __len__(self) -> int:
-        return len(range(self.rank, len(self.dataset), self.num_replicas))
+        return len(self._indices())
 
 
 class SceneDataModule(L.LightningDataModule):
@@ -163,7 +166,9 @@ class SceneDataModule(L.LightningDataModule):
         if self.batch_size % processes:
             raise ValueError(f"data.batch_size={self.batch_size} scenes per step cannot be split over "
                              f"{processes} data-parallel processes; expected a multiple of {processes}")
-        sampler = EvaluationShard(samples, processes, trainer.global_rank) if processes > 1 else None
+        sampler = None
+        if not shuffle and processes > 1:
+            sampler = EvaluationShard(samples, processes, trainer.global_rank)
         if shuffle:
             draws = len(samples)
             if self.mirror:
