@@ -49,15 +49,31 @@ def test_persistence_bias_raises_the_last_observed_actions_logit_outside_trainin
     last = torch.tensor([0, 1, 1, 1, 0])  # Moving / Stopped for vehicles, Moving / Stopped for pedestrians
     agents = IntentionRows.of(is_vehicle, last, torch.float32)
     h = torch.randn(5, 80)
-    plain = model(seed=0)
-    biased = model(seed=0, vehicle_persistence_bias=2.5, pedestrian_persistence_bias=-1.0)
-    (plain_v, plain_p), (biased_v, biased_p) = (net.decoder.intention_logits(h, agents) for net in (plain, biased))
+    biased = model(seed=0, vehicle_persistence_bias=2.5, pedestrian_persistence_bias=-1.0).decoder
+    plain_v, plain_p = biased.intention_logits(h, agents)
+    biased_v, biased_p = biased.persistence_biased(plain_v, plain_p, agents)
     assert torch.allclose(biased_v - plain_v, 2.5 * torch.tensor([[1.0, 0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0, 0],
                                                                   [0, 1.0, 0, 0, 0, 0, 0, 0]]))
     assert torch.allclose(biased_p - plain_p, -1.0 * torch.tensor([[0, 1.0, 0, 0, 0], [1.0, 0, 0, 0, 0]]))
-    plain.train(), biased.train()  # no dropout in these heads (the constructor's default): training is deterministic
-    assert all(torch.equal(a, b) for a, b in zip(plain.decoder.intention_logits(h, agents),
-                                                 biased.decoder.intention_logits(h, agents)))
+    biased.train()  # in training the logits are left as they are
+    assert all(a is b for a, b in zip(biased.persistence_biased(plain_v, plain_p, agents), (plain_v, plain_p)))
+
+
+def test_persistence_bias_changes_the_predicted_intentions_and_only_with_the_switch_the_trajectories():
+    batch = make_batch(seed=0)
+    plain = model(seed=0)
+    outputs = {}
+    for in_decoder in (False, True):
+        net = model(seed=0, vehicle_persistence_bias=12.0, persistence_bias_in_decoder=in_decoder)
+        torch.manual_seed(0)
+        outputs[in_decoder] = net.predict(batch, 1)
+    torch.manual_seed(0)
+    reference = plain.predict(batch, 1)
+    vehicles = batch.agent_type == schema.VEHICLE
+    assert torch.equal(outputs[False].traj, reference.traj)  # the rollout saw the unbiased intentions
+    assert not torch.allclose(outputs[True].traj[:, vehicles], reference.traj[:, vehicles])
+    assert torch.equal(outputs[False].pedestrian_intent_logits, reference.pedestrian_intent_logits)
+    assert not torch.allclose(outputs[False].vehicle_intent_logits, reference.vehicle_intent_logits)
 
 
 # --------------------------------------------------------------------------------- learning

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -147,6 +148,42 @@ def test_evaluate_overrides_change_keys_the_run_has_and_add_keys_it_predates() -
         apply_overrides(cfg, ["model.beta=1"])
     with pytest.raises(ValueError, match="has 'model.alpha' already; drop the"):
         apply_overrides(cfg, ["+model.alpha=1"])
+
+
+def test_evaluate_record_adopts_a_test_time_setting_for_the_run(finished_run: Path, tmp_path: Path, capsys) -> None:
+    """--record rewrites a copy's metrics.json at the setting (both stages) and keeps the setting, so
+    a later plain evaluate scores the same; recording again replaces the key, once."""
+    run_dir = tmp_path / "copy"
+    shutil.copytree(finished_run, run_dir)
+    written = json.loads((run_dir / "metrics.json").read_text())
+    assert evaluate_main([str(run_dir), "--record", "--set", "model.noise=0.0"]) == 0
+    recorded = json.loads((run_dir / "metrics.json").read_text())
+    assert recorded["recorded_test_time_overrides"] == ["model.noise=0.0"]
+    assert recorded["config"]["model"]["noise"] == 0.0 and recorded["overrides"] == written["overrides"]
+    for stage in ("val", "test"):  # without noise the best of 4 is the single prediction
+        assert recorded[f"{stage}/N4/minADE/all"] == pytest.approx(recorded[f"{stage}/N1/ADE/all"], rel=1e-6)
+        assert written[f"{stage}/N4/minADE/all"] < written[f"{stage}/N1/ADE/all"]
+    assert recorded["test/N1/count/all"] == written["test/N1/count/all"]
+    assert recorded["best_checkpoint"] == written["best_checkpoint"]
+    again = tmp_path / "again.json"
+    assert evaluate_main([str(run_dir), "--out", str(again)]) == 0  # the kept setting applies
+    assert json.loads(again.read_text())["test/N4/minADE/all"] == pytest.approx(recorded["test/N4/minADE/all"])
+    assert evaluate_main([str(run_dir), "--record", "--set", "+extra_setting=1"]) == 0  # a key it predates
+    assert evaluate_main([str(run_dir), "--record", "--set", "+extra_setting=1"]) == 0  # the same again
+    assert evaluate_main([str(run_dir), "--record", "--set", "model.noise=0.25"]) == 0
+    assert OmegaConf.to_container(OmegaConf.load(run_dir / "test_time_overrides.yaml")) == [
+        "model.noise=0.25", "+extra_setting=1"]
+    restored = json.loads((run_dir / "metrics.json").read_text())
+    assert restored["test/N4/minADE/all"] == pytest.approx(written["test/N4/minADE/all"], rel=1e-6)
+    assert evaluate_main([str(run_dir), "--record"]) == 2
+    assert "--record needs the test-time settings" in capsys.readouterr().err
+
+
+def test_recorded_overrides_combine_one_entry_per_key_keeping_the_first_plus() -> None:
+    from loki_exp.evaluate import combined_overrides
+
+    assert combined_overrides(["+model.b=1", "model.a=2"], ["model.b=3", "+model.c=4"]) == [
+        "+model.b=3", "model.a=2", "+model.c=4"]
 
 
 def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsys) -> None:

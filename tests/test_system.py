@@ -138,6 +138,24 @@ def test_bev_plots_reach_tensorboard_and_summary_table_shows_the_numbers(tmp_pat
     assert [line.split("│")[2].strip() for line in text.splitlines() if line.startswith("│ turn")] == ["-"]
 
 
+def test_bev_plots_leave_the_validation_numbers_as_they_are(tmp_path: Path) -> None:
+    """The plots sample their own futures after the first batch, in a forked generator: the later
+    batches' N-sample draws, so the validation numbers, are the same with TensorBoard and without."""
+    from loki_exp.callbacks import BEVPlotLogger
+
+    scores = []
+    for name in ("plain", "tb"):
+        logger = L.pytorch.loggers.TensorBoardLogger(tmp_path, name=name, version="") if name == "tb" else False
+        t = L.Trainer(default_root_dir=tmp_path, accelerator="cpu", logger=logger, enable_progress_bar=False,
+                      enable_model_summary=False, callbacks=[EpochSeed(seed=5), BEVPlotLogger(num_scenes=1)])
+        sys_ = system()
+        t.validate(sys_, datamodule=SceneDataModule(RandomScenes(num_train=4, num_val=6, num_test=2), batch_size=4,
+                                                    eval_batch_size=2), verbose=False)
+        scores.append({k: v for k, v in sys_.results["val"].items() if "minADE" in k and v == v})
+    assert len(scores[0]) > 3 and scores[0] == scores[1]
+    assert (tmp_path / "tb").is_dir()
+
+
 class DataParallelTrainer:
     """What the data module reads of a trainer: its place among ``world_size`` processes."""
 

@@ -43,8 +43,9 @@ graph_per_step: true  # rebuild the radius graph at every future step from the p
 goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false = goal only in h0)
 intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
 intention_persistence: 4.0  # intention logits += W one-hot(last observed action), W = 4 I at init (0: off)
-vehicle_persistence_bias: 0.0  # outside training, + b on the last observed action's logit (vehicles; models.loki docstring)
+vehicle_persistence_bias: 12.0  # outside training, + b on the last observed action's logit (vehicles; paper: 0; chosen on validation, models.loki docstring)
 pedestrian_persistence_bias: 0.0  # (pedestrians)
+persistence_bias_in_decoder: false  # true: the rollout is conditioned on the biased intentions too (docstring)
 intention_dropout: 0.3  # Dropout after each hidden layer of the intention heads (paper: none; docstring)
 goal_dropout: 0.0  # and of the goal decoder D
 dropout_masks: bernoulli  # torch's masks (every committed run); uniform: thresholded uniform draws, ~9 % faster training steps, another random stream (models.loki docstring)

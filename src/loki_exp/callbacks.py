@@ -125,7 +125,9 @@ class EpochSeed(Callback):
 
 class BEVPlotLogger(Callback):
     """Logs bird's-eye-view plots (past, ground truth, N samples) of the first validation scenes to
-    TensorBoard every ``every_n_epochs`` epochs; a no-op without a TensorBoard logger."""
+    TensorBoard every ``every_n_epochs`` epochs; a no-op without a TensorBoard logger. Its samples
+    leave the validation's random stream as it was (before 2026-12-22 they shifted the N = 20 draws
+    of every batch after the first: a run's validation minADE differed from ``evaluate``'s)."""
 
     def __init__(self, num_scenes: int = 4, num_samples: int = 20, every_n_epochs: int = 1) -> None:
         self.num_scenes = num_scenes
@@ -143,7 +145,9 @@ class BEVPlotLogger(Callback):
         logger = self._tensorboard(trainer)
         if logger is None:
             return
-        with torch.no_grad():
+        # In a forked generator: the later batches' samples (the N = 20 numbers) stay those of a
+        # validation without plots, as loki_exp.evaluate (no loggers) scores it.
+        with torch.no_grad(), torch.random.fork_rng(devices=[] if pl_module.device.type == "cpu" else None):
             forecast = pl_module.model.predict(batch, self.num_samples)
         for scene in range(min(self.num_scenes, batch.num_scenes)):
             fig = plot_scene(batch, forecast, scene, title=f"epoch {trainer.current_epoch}, scene {scene}")

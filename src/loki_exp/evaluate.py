@@ -13,6 +13,14 @@ truncation ``model.sigma_sample`` or ``system.num_samples``; the weights still c
 checkpoint), and ``--stage val`` scores the validation split instead, which is where such a setting
 is chosen: never on test. Either writes ``RUN_DIR/evaluations/<stage>[_KEY=VALUE...].json`` unless
 ``--out`` is given, so the run's own metrics.json keeps what the run measured.
+
+``--record`` is for a test-time setting adopted after a run finished (a new default that changes no
+weight, such as the vehicles' persistence bias): the run's metrics.json is rewritten as the run would
+have written it with the setting (validation from the last checkpoint, as the fit's last validation;
+test from ``--ckpt``), and the overrides are kept in ``RUN_DIR/test_time_overrides.yaml``, which
+:func:`load_run_config` applies from then on, so every tool that rebuilds the run (a plain
+``evaluate``, ``results.paired``, ``predict``) scores what its metrics.json says. The checkpoint
+stays the one the fit chose without the setting.
 """
 
 from __future__ import annotations
@@ -34,11 +42,12 @@ from loki_exp import runtime
 from loki_exp.callbacks import summary_table
 from loki_exp.cli import run_command
 from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint
-from loki_exp.run_record import write_run_record
+from loki_exp.run_record import metrics_record, update_metrics_file, write_run_record
 
 
-def load_run_config(run_dir: Path) -> DictConfig:
-    """The run's composed config, with Hydra's runtime values pointing at ``run_dir`` (it may have moved)."""
+def load_run_config(run_dir: Path, with_recorded: bool = True) -> DictConfig:
+    """The run's composed config, with Hydra's runtime values pointing at ``run_dir`` (it may have
+    moved) and, ``with_recorded``, the test-time overrides ``--record`` adopted for it."""
     config_file, hydra_file = run_dir / ".hydra" / "config.yaml", run_dir / ".hydra" / "hydra.yaml"
     for required in (config_file, hydra_file):
         if not required.is_file():
@@ -51,7 +60,36 @@ def load_run_config(run_dir: Path) -> DictConfig:
     OmegaConf.set_struct(typed, False)  # hydra.yaml also holds plugin keys the schema lacks
     typed = OmegaConf.merge(typed, hydra_cfg.hydra)
     HydraConfig.instance().set_config(OmegaConf.create({"hydra": typed}))
-    return cfg
+    return apply_overrides(cfg, recorded_overrides(run_dir) if with_recorded else [])
+
+
+#: Test-time overrides that ``evaluate --record`` adopted for a run (a YAML list of KEY=VALUE).
+RECORDED_OVERRIDES = "test_time_overrides.yaml"
+
+
+def recorded_overrides(run_dir: Path) -> list[str]:
+    """The overrides ``evaluate --record`` kept for ``run_dir`` (none: an empty list)."""
+    path = run_dir / RECORDED_OVERRIDES
+    if not path.is_file():
+        return []
+    items = OmegaConf.to_container(OmegaConf.load(path))
+    if not isinstance(items, list) or not all(isinstance(item, str) for item in items):
+        raise ValueError(f"{path}: expected a YAML list of KEY=VALUE strings, got {items!r}")
+    return items
+
+
+def combined_overrides(recorded: Sequence[str], new: Sequence[str]) -> list[str]:
+    """``recorded`` with ``new`` on top, one entry per key; a key keeps the ``+`` it was first added
+    with, since the recorded list is applied to the run's original config."""
+    def key(item: str) -> str:
+        return item.partition("=")[0].removeprefix("+")
+
+    merged = {key(item): item for item in recorded}
+    for item in new:
+        previous = merged.get(key(item))
+        added = previous is not None and previous.startswith("+")
+        merged[key(item)] = "+" + item.removeprefix("+") if added else item
+    return list(merged.values())
 
 
 def find_checkpoint(run_dir: Path, which: str) -> Path:
@@ -122,15 +160,14 @@ def default_output(run_dir: Path, stage: str, overrides: Sequence[str]) -> Path:
     return run_dir / "evaluations" / f"{name}.json"
 
 
-def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
-             overrides: Sequence[str] = ()) -> dict:
-    """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
-    ``out`` (default: :func:`default_output`)."""
+def score(run_dir: Path, which: str, stage: str, overrides: Sequence[str], on_recorded: bool = True) -> tuple[Run, Path]:
+    """The run rebuilt with ``overrides`` (on top of its recorded ones, or ``on_recorded=False`` of
+    its config as it ran) and its ``which`` checkpoint scored on ``stage``; its results are in
+    ``run.system.results[stage]``."""
     if stage not in STAGES:
         raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
-    cfg = apply_overrides(load_run_config(run_dir), overrides)
+    cfg = apply_overrides(load_run_config(run_dir, with_recorded=on_recorded), overrides)
     checkpoint = find_checkpoint(run_dir, which)
-    out = out or default_output(run_dir, stage, overrides)
     # As the run was set up, but as one job alone (the run's launcher may have run it side by side).
     runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))
     L.seed_everything(int(cfg.seed), workers=True)
@@ -144,9 +181,36 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
         run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                              weights_only=True)
         Console().print(summary_table(run.system.results["val"], stage="val"))
+    return run, checkpoint
+
+
+def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
+             overrides: Sequence[str] = ()) -> dict:
+    """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
+    ``out`` (default: :func:`default_output`)."""
+    run, checkpoint = score(run_dir, which, stage, overrides)
     evaluation = {"evaluated_checkpoint": str(checkpoint), "evaluated_stage": stage,
                   "evaluation_overrides": list(overrides)}
-    return write_run_record(out, run.identity, run.system.results, run.trainer, evaluation)
+    return write_run_record(out or default_output(run_dir, stage, overrides), run.identity, run.system.results,
+                            run.trainer, evaluation)
+
+
+def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
+    """Rewrite ``run_dir``'s metrics.json at ``overrides`` (validation from the last checkpoint, test
+    from ``which``) and keep them in :data:`RECORDED_OVERRIDES`; returns the new metrics.json."""
+    if not overrides:
+        raise ValueError("--record needs the test-time settings to adopt (--set KEY=VALUE)")
+    kept = combined_overrides(recorded_overrides(run_dir), overrides)
+    validated, last = score(run_dir, "last", "val", kept, on_recorded=False)
+    tested, checkpoint = score(run_dir, which, "test", kept, on_recorded=False)
+    results = {"val": validated.system.results["val"], "test": tested.system.results["test"]}
+    evaluation = {"recorded_test_time_overrides": kept, "recorded_checkpoints": {"val": str(last),
+                                                                                 "test": str(checkpoint)}}
+    # One merge, then the overrides: an interrupted record leaves the run as it was or complete. The
+    # checkpoint keys stay the fit's (no checkpoint info: a copied run's would name the original's).
+    payload = update_metrics_file(run_dir / "metrics.json", metrics_record(tested.identity, results, None, evaluation))
+    (run_dir / RECORDED_OVERRIDES).write_text(OmegaConf.to_yaml(OmegaConf.create(kept)))
+    return payload
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -158,7 +222,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="change a config value before rebuilding (repeatable), e.g. model.sigma_sample=1.5")
     parser.add_argument("--out", type=Path, default=None,
                         help="metrics file (default: RUN_DIR/metrics.json for a plain test, else RUN_DIR/evaluations/)")
+    parser.add_argument("--record", action="store_true",
+                        help="adopt the --set values for the run: rewrite its metrics.json (val and test) and "
+                             f"keep them in RUN_DIR/{RECORDED_OVERRIDES}")
     args = parser.parse_args(argv)
+    if args.record:
+        if args.out is not None or args.stage != "test":
+            parser.error("--record writes both stages into RUN_DIR/metrics.json: drop --out and --stage")
+        return run_command(lambda: record(args.run_dir, args.ckpt, args.overrides))
     return run_command(lambda: evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides))
 
 

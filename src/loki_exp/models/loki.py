@@ -285,7 +285,7 @@ the model does not observe (LOKI annotates traffic lights in the camera view onl
 the paper's, has no traffic-light input).
 
 That bias is now a switch, **persistence bias** (``vehicle_persistence_bias``,
-``pedestrian_persistence_bias``; paper: none; default 0, which every committed run used): outside
+``pedestrian_persistence_bias``; paper: none; default 12 for vehicles, 0 for pedestrians): outside
 training, b is added to the last observed action's logit (W + b I in the persistence prior; in
 training W is learnt and a fixed offset would only be learnt away). At KL weight 4 the vehicle
 heads' departures still carry no net signal, and the bias now takes them past persistence on
@@ -314,8 +314,24 @@ is persistence's 80.9 / 65.6 % (its vehicle ADE +3.1, −0.1 and −1.1 %): ther
 departures are no better than none, while with the scene graph they beat persistence in three
 checkpoints of four; what the neighbours do tells when a resting car leaves. So on test the vehicles' intentions
 reach persistence's accuracy (75.8-77.4 against 75.9 %), and their balanced accuracy stays 0.5-1.8
-points below; the vehicle ADE gains 0.1-0.8 %, pedestrians do not move. Not yet the default: the committed LOKI runs would be re-scored with it first (a
-test-time switch: their checkpoints need no retraining).
+points below; the vehicle ADE gains 0.1-0.8 %, pedestrians do not move.
+
+Those figures conditioned the rollout on the biased intentions too (now
+``persistence_bias_in_decoder=true``). That costs the agents outside the moving-vehicle category,
+mostly resting cars, whose decoder never saw near one-hot intentions in training: on validation
+(b = 12, the four checkpoints above, one thread) N = 1 ADE of all agents +0.3 / +1.0 / +1.6 / +1.0 %
+and FDE +2.9 / +2.6 / +2.6 / +3.7 %, N = 20 minADE of all agents 0.5224 against 0.5137 m (main job).
+With the bias on the predicted intentions only (the default, ``false``) every trajectory is the
+unbiased model's and the vehicles' intentions gain as much (validation, accuracy / balanced
+accuracy, output only against in the decoder): 82.0 / 66.1 against 83.3 / 66.6 %, 81.3 / 65.8
+against 81.4 / 65.7 %, 81.4 / 63.6 against 80.2 / 60.8 %, 81.5 / 65.8 against 81.9 / 66.0 %
+(``python -m loki_exp.evaluate RUN --stage val --set +model.vehicle_persistence_bias=12.0``). So
+``conf/model/loki.yaml`` sets b = 12 for vehicles, on the predicted intentions only; the decision
+rule "the last observed action unless the head is confident otherwise" is read off the heads, and
+the rollout keeps the distribution it was trained on. The committed LOKI runs trained before it
+were re-scored with it (a test-time switch: the same checkpoints, ``python -m loki_exp.evaluate RUN
+--record --set +model.vehicle_persistence_bias=12.0``; results/README.md); the class default stays
+0, the paper's model, so an older run's config rebuilds what it measured.
 
 At the vehicles' k = 3 base (validation, seed 42; ``python -m loki_exp.results.goal_bounds RUN
 --stage val`` and ``python -m loki_exp.results.by_action RUN --stage val``): the vehicle heads reach
@@ -485,6 +501,7 @@ class SceneGraphDecoder(nn.Module):
         road_radius: float,
         vehicle_persistence_bias: float = 0.0,
         pedestrian_persistence_bias: float = 0.0,
+        persistence_bias_in_decoder: bool = False,
     ) -> None:
         super().__init__()
         # Persistence prior of each head: logits += W · one-hot(last observed action), W = gain · I at
@@ -492,8 +509,10 @@ class SceneGraphDecoder(nn.Module):
         self.intention_persistence = intention_persistence
         self.vehicle_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_VEHICLE_INTENTS))
         self.pedestrian_persistence = nn.Parameter(intention_persistence * torch.eye(schema.NUM_PEDESTRIAN_INTENTS))
-        # Outside training only: b added to the last observed action's logit (LokiModel docstring).
+        # Outside training only: b added to the last observed action's logit, of the predicted
+        # intentions and, with persistence_bias_in_decoder, of those the rollout is conditioned on.
         self.vehicle_persistence_bias, self.pedestrian_persistence_bias = vehicle_persistence_bias, pedestrian_persistence_bias
+        self.persistence_bias_in_decoder = persistence_bias_in_decoder
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
@@ -547,14 +566,21 @@ class SceneGraphDecoder(nn.Module):
         if self.intention_persistence:
             logits_v = logits_v + rows(self.vehicle_persistence, agents.vehicle_last_action)
             logits_p = logits_p + rows(self.pedestrian_persistence, agents.pedestrian_last_action)
-        if not self.training and self.vehicle_persistence_bias:
-            logits_v = logits_v + self.vehicle_persistence_bias * F.one_hot(
-                agents.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(logits_v)
-        if not self.training and self.pedestrian_persistence_bias:
-            logits_p = logits_p + self.pedestrian_persistence_bias * F.one_hot(
-                agents.pedestrian_last_action, schema.NUM_PEDESTRIAN_INTENTS).to(logits_p)
         return (logits_v.masked_fill(self.vehicle_untrained, UNTRAINED_LOGIT),
                 logits_p.masked_fill(self.pedestrian_untrained, UNTRAINED_LOGIT))
+
+    def persistence_biased(self, logits_v: Tensor, logits_p: Tensor, agents: IntentionRows) -> tuple[Tensor, Tensor]:
+        """Outside training, each head's logits with b on the last observed action's (the untrained
+        classes' stay ~-1e4); in training, as they are (a fixed offset would be learnt away)."""
+        if self.training:
+            return logits_v, logits_p
+        if self.vehicle_persistence_bias:
+            logits_v = logits_v + self.vehicle_persistence_bias * F.one_hot(
+                agents.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(logits_v)
+        if self.pedestrian_persistence_bias:
+            logits_p = logits_p + self.pedestrian_persistence_bias * F.one_hot(
+                agents.pedestrian_last_action, schema.NUM_PEDESTRIAN_INTENTS).to(logits_p)
+        return logits_v, logits_p
 
     @staticmethod
     def intention_input(agents: IntentionRows, logits_v: Tensor, logits_p: Tensor, oracle: Tensor | None) -> Tensor:
@@ -611,9 +637,12 @@ class SceneGraphDecoder(nn.Module):
             h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
             if self.use_intention:
                 logits_v, logits_p = self.intention_logits(h, agents)
+                predicted_v, predicted_p = self.persistence_biased(logits_v, logits_p, agents)
+                if self.persistence_bias_in_decoder:
+                    logits_v, logits_p = predicted_v, predicted_p
                 intention = self.intention_input(agents, logits_v, logits_p, oracle[:, k] if oracle is not None else None)
-                vehicle_logits.append(logits_v)
-                pedestrian_logits.append(logits_p)
+                vehicle_logits.append(predicted_v)
+                pedestrian_logits.append(predicted_p)
             else:
                 intention = h.new_zeros(n, NUM_INTENT_INPUTS)
             vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
@@ -682,6 +711,7 @@ class LokiModel(ForecastModel):
         intention_persistence: float = 4.0,
         vehicle_persistence_bias: float = 0.0,
         pedestrian_persistence_bias: float = 0.0,
+        persistence_bias_in_decoder: bool = False,
         intent_weight_power: float = 0.5,
         intention_dropout: float = 0.0,  # the table's stack (and older checkpoints' layout); the config sets 0.3
         goal_dropout: float = 0.0,
@@ -740,7 +770,7 @@ class LokiModel(ForecastModel):
             residual_velocity=residual_velocity, residual_base=residual_base, intention_persistence=intention_persistence,
             intention_dropout=intention_dropout, dropout_masks=dropout_masks, agent_radius=agent_radius,
             road_radius=road_radius, vehicle_persistence_bias=vehicle_persistence_bias,
-            pedestrian_persistence_bias=pedestrian_persistence_bias,
+            pedestrian_persistence_bias=pedestrian_persistence_bias, persistence_bias_in_decoder=persistence_bias_in_decoder,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
