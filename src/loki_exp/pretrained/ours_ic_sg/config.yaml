@@ -76,6 +76,7 @@ model:
   agent_radius: 20.0
   road_radius: 35.0
   scene_context: none
+  vehicle_persistence_bias: 12.0
 windows:
   obs_len: 15
   pred_len: 25
