@@ -128,7 +128,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   candidates (the main job's checkpoint at k = 8, validation, ``python -m loki_exp.evaluate RUN --stage
   val --set model.pedestrian_sigma_multi=S``) S = 2.0 / 2.5 gave pedestrians 0.256 / 0.261 m against
   0.269 m at σ = 1.5, vehicles 1.295 / 1.305 m against 1.244 m: the same trade.
-  At α1 = 4 the pedestrians' default is 2.0 (the KL weight, above).
+  At α1 = 4 the pedestrians' default is 2.0 (the KL weight, above). At α1 = 4 (the main job's
+  checkpoint, validation, ``results/probes/goal_candidates/``) M = 500 / 1000 gave all agents
+  0.513 / 0.514 m against 0.514 m (pedestrians 0.246 / 0.248 against 0.252 m, vehicles 1.058 /
+  1.051 against 1.062 m) for 2.5 / 5 x the goal decoder's work: M stays 200.
 * **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
   agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
   lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
