@@ -17,10 +17,9 @@ threads: 1
 # N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
 trainer:
   num_sanity_val_steps: 0
-# The model runs at conf/model/loki.yaml's defaults. The committed runs
-# (results/runs/annotation_frequency/cpu-2026-12-20-{a,b,c,d}) predate three of them (cv_k_vehicle 1,
-# alpha_kl 1, one N = 20 sigma for both types); their rerun at the defaults is
-# multirun/annotation_frequency/cpu-2026-12-22 (sweeps/README.md, "Tenth session").
+# The model runs at conf/model/loki.yaml's defaults; the committed runs
+# (results/runs/annotation_frequency/cpu-2026-12-22-{a,b,c,d}) are at them (sweeps/README.md,
+# "Tenth session" and "Eleventh session").
 hydra:
   mode: MULTIRUN
   sweep:

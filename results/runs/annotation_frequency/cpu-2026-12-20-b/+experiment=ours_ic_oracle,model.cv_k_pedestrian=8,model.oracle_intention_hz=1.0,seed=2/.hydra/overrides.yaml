@@ -1,5 +1,0 @@
-- +experiment=ours_ic_oracle
-- model.oracle_intention_hz=1.0
-- seed=2
-- model.cv_k_pedestrian=8
-- ckpt_path=last

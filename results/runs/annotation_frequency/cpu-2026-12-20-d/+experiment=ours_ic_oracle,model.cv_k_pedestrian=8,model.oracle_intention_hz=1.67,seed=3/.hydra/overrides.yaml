@@ -1,4 +1,0 @@
-- +experiment=ours_ic_oracle
-- model.oracle_intention_hz=1.67
-- seed=3
-- model.cv_k_pedestrian=8
