@@ -206,8 +206,9 @@ def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
     results = {"val": validated.system.results["val"], "test": tested.system.results["test"]}
     evaluation = {"recorded_test_time_overrides": kept, "recorded_checkpoints": {"val": str(last),
                                                                                  "test": str(checkpoint)}}
-    # One merge, then the overrides: an interrupted record leaves the run as it was or complete. The
-    # checkpoint keys stay the fit's (no checkpoint info: a copied run's would name the original's).
+    # Scored first, then one atomic merge, then the overrides: a crash while scoring leaves the run as
+    # it was, and between the two writes the same command completes it. The checkpoint keys stay the
+    # fit's (no checkpoint info: a copied run's would name the original's).
     payload = update_metrics_file(run_dir / "metrics.json", metrics_record(tested.identity, results, None, evaluation))
     (run_dir / RECORDED_OVERRIDES).write_text(OmegaConf.to_yaml(OmegaConf.create(kept)))
     return payload
