@@ -160,18 +160,20 @@ def default_output(run_dir: Path, stage: str, overrides: Sequence[str]) -> Path:
     return run_dir / "evaluations" / f"{name}.json"
 
 
-def score(run_dir: Path, which: str, stage: str, overrides: Sequence[str], on_recorded: bool = True) -> tuple[Run, Path]:
-    """The run rebuilt with ``overrides`` (on top of its recorded ones, or ``on_recorded=False`` of
-    its config as it ran) and its ``which`` checkpoint scored on ``stage``; its results are in
-    ``run.system.results[stage]``."""
-    if stage not in STAGES:
-        raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
+def rebuild(run_dir: Path, overrides: Sequence[str], on_recorded: bool = True) -> tuple[Run, DictConfig]:
+    """The run rebuilt with ``overrides`` on top of its recorded ones (``on_recorded=False``: of its
+    config as it ran), seeded as the run was, and the config it was built from."""
     cfg = apply_overrides(load_run_config(run_dir, with_recorded=on_recorded), overrides)
-    checkpoint = find_checkpoint(run_dir, which)
     # As the run was set up, but as one job alone (the run's launcher may have run it side by side).
     runtime.configure(cfg.get("threads"), cfg.get("allocator_cache_mb"))
     L.seed_everything(int(cfg.seed), workers=True)
-    run = build_run(cfg, with_loggers=False, with_metrics_writer=False)
+    return build_run(cfg, with_loggers=False, with_metrics_writer=False), cfg
+
+
+def score(run: Run, cfg: DictConfig, run_dir: Path, which: str, stage: str) -> Path:
+    """Score ``run_dir``'s ``which`` checkpoint on ``stage`` with the rebuilt ``run``; the results are
+    in ``run.system.results[stage]``; returns the checkpoint's path."""
+    checkpoint = find_checkpoint(run_dir, which)
     check_checkpoint(checkpoint, run.system, cfg, f"the config of {run_dir}")  # before any data is scored
     # Both stages reseed themselves (EpochSeed), as in the run; the summary table prints at a test's end.
     if stage == "test":
@@ -181,14 +183,17 @@ def score(run_dir: Path, which: str, stage: str, overrides: Sequence[str], on_re
         run.trainer.validate(run.system, datamodule=run.datamodule, ckpt_path=str(checkpoint), verbose=False,
                              weights_only=True)
         Console().print(summary_table(run.system.results["val"], stage="val"))
-    return run, checkpoint
+    return checkpoint
 
 
 def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
              overrides: Sequence[str] = ()) -> dict:
     """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
     ``out`` (default: :func:`default_output`)."""
-    run, checkpoint = score(run_dir, which, stage, overrides)
+    if stage not in STAGES:  # before anything is built
+        raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
+    run, cfg = rebuild(run_dir, overrides)
+    checkpoint = score(run, cfg, run_dir, which, stage)
     evaluation = {"evaluated_checkpoint": str(checkpoint), "evaluated_stage": stage,
                   "evaluation_overrides": list(overrides)}
     return write_run_record(out or default_output(run_dir, stage, overrides), run.identity, run.system.results,
@@ -201,15 +206,16 @@ def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
     if not overrides:
         raise ValueError("--record needs the test-time settings to adopt (--set KEY=VALUE)")
     kept = combined_overrides(recorded_overrides(run_dir), overrides)
-    validated, last = score(run_dir, "last", "val", kept, on_recorded=False)
-    tested, checkpoint = score(run_dir, which, "test", kept, on_recorded=False)
-    results = {"val": validated.system.results["val"], "test": tested.system.results["test"]}
+    run, cfg = rebuild(run_dir, kept, on_recorded=False)  # one rebuild (data, model) for both stages
+    last = score(run, cfg, run_dir, "last", "val")
+    checkpoint = score(run, cfg, run_dir, which, "test")
     evaluation = {"recorded_test_time_overrides": kept, "recorded_checkpoints": {"val": str(last),
                                                                                  "test": str(checkpoint)}}
     # Scored first, then one atomic merge, then the overrides: a crash while scoring leaves the run as
     # it was, and between the two writes the same command completes it. The checkpoint keys stay the
     # fit's (no checkpoint info: a copied run's would name the original's).
-    payload = update_metrics_file(run_dir / "metrics.json", metrics_record(tested.identity, results, None, evaluation))
+    results = {stage: run.system.results[stage] for stage in ("val", "test")}
+    payload = update_metrics_file(run_dir / "metrics.json", metrics_record(run.identity, results, None, evaluation))
     (run_dir / RECORDED_OVERRIDES).write_text(OmegaConf.to_yaml(OmegaConf.create(kept)))
     return payload
 

@@ -354,6 +354,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -436,6 +437,16 @@ class IntentionRows:
                    none(schema.VEHICLE_NONE, schema.NUM_VEHICLE_INTENTS, pedestrian.numel()),
                    none(schema.PEDESTRIAN_NONE, schema.NUM_PEDESTRIAN_INTENTS, vehicle.numel()),
                    torch.zeros(is_vehicle.numel(), NUM_INTENT_INPUTS, dtype=dtype, device=is_vehicle.device))
+
+    @cached_property
+    def vehicle_last_one_hot(self) -> Tensor:
+        """[Nv, 8] one-hot last observed action: where the persistence bias goes, once per rollout."""
+        return F.one_hot(self.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(self.zeros.dtype)
+
+    @cached_property
+    def pedestrian_last_one_hot(self) -> Tensor:
+        """[Np, 5]"""
+        return F.one_hot(self.pedestrian_last_action, schema.NUM_PEDESTRIAN_INTENTS).to(self.zeros.dtype)
 
     def scatter(self, logits: Tensor, index: Tensor) -> Tensor:
         """[rows ``index`` of one type, T, C] logits -> [N, T, C], the other type's rows at :data:`UNTRAINED_LOGIT`."""
@@ -578,11 +589,9 @@ class SceneGraphDecoder(nn.Module):
         if self.training:
             return logits_v, logits_p
         if self.vehicle_persistence_bias:
-            logits_v = logits_v + self.vehicle_persistence_bias * F.one_hot(
-                agents.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(logits_v)
+            logits_v = logits_v + self.vehicle_persistence_bias * agents.vehicle_last_one_hot
         if self.pedestrian_persistence_bias:
-            logits_p = logits_p + self.pedestrian_persistence_bias * F.one_hot(
-                agents.pedestrian_last_action, schema.NUM_PEDESTRIAN_INTENTS).to(logits_p)
+            logits_p = logits_p + self.pedestrian_persistence_bias * agents.pedestrian_last_one_hot
         return logits_v, logits_p
 
     @staticmethod
