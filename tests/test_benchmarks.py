@@ -92,11 +92,11 @@ def test_benchmarks_build_the_experiment_with_its_overrides():
     from flops import Bench
     from torch import nn
 
-    from loki_exp.models.layers import UniformMaskDropout
+    from loki_exp.models.layers import BernoulliDropout, UniformMaskDropout
 
     def dropout_kinds(overrides):
         args = argparse.Namespace(batch_size=2, agents=4, samples=20, overrides=overrides)
         return {type(m) for m in Bench("ours_ic_sg", args).model.modules() if isinstance(m, nn.Dropout)}
 
-    assert dropout_kinds([]) == {nn.Dropout}  # the experiment as the main job builds it
+    assert dropout_kinds([]) == {BernoulliDropout}  # the experiment as the main job builds it
     assert dropout_kinds(["model.dropout_masks=uniform"]) == {UniformMaskDropout}

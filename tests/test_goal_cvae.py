@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from loki_exp.models.goal_cvae import GoalCVAE
-from loki_exp.models.layers import UniformMaskDropout, mlp
+from loki_exp.models.layers import BernoulliDropout, UniformMaskDropout, cpu_bernoulli_is_uniform_draws, mlp
 
 PECNET_SIZES = dict(destination_sizes=(2, 8, 16, 16), latent_sizes=(32, 8, 50, 32), decoder_sizes=(32, 1024, 512, 1024, 2))
 LOKI_SIZES = dict(destination_sizes=(2, 8, 16, 16), latent_sizes=(80, 8, 50, 32), decoder_sizes=(80, 1024, 512, 1024, 2))
@@ -24,7 +24,7 @@ def test_mlp_follows_the_supplement_table_rows():
 
 
 
-@pytest.mark.parametrize("masks, kind", [("bernoulli", nn.Dropout), ("uniform", UniformMaskDropout)])
+@pytest.mark.parametrize("masks, kind", [("bernoulli", BernoulliDropout), ("uniform", UniformMaskDropout)])
 def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval(masks, kind):
     net = mlp([4, 64, 64, 3], dropout=0.5, dropout_masks=masks)
     kinds = [type(m) for m in net]
@@ -45,6 +45,32 @@ def test_mlp_dropout_follows_hidden_layers_and_is_identity_in_eval(masks, kind):
         mlp([2, 3], dropout=1.0)
     with pytest.raises(ValueError, match="dropout_masks='gauss'"):
         mlp([2, 3, 4], dropout=0.3, dropout_masks="gauss")
+
+
+@pytest.mark.parametrize("p", [0.3, 0.5, 0.05])
+@pytest.mark.parametrize("shape", [(416, 256), (3, 7, 5), (1,)])
+def test_bernoulli_dropout_is_torch_dropout_bit_for_bit(p, shape):
+    """Same output, same gradient and the global generator left where nn.Dropout leaves it."""
+    x = torch.randn(shape, dtype=torch.float32, requires_grad=True)
+    upstream = torch.randn(shape)
+    results = []
+    for layer in (nn.Dropout(p), BernoulliDropout(p)):
+        torch.manual_seed(11)
+        y = layer.train()(x)
+        (grad,) = torch.autograd.grad(y, x, upstream)
+        results.append((y, grad, torch.rand(3)))
+    for reference, fast in zip(*results):
+        assert torch.equal(reference, fast)
+    assert (results[0][0] == 0).any() and (results[0][0] != 0).any() or shape == (1,)
+
+
+def test_bernoulli_dropout_in_eval_at_p_0_and_p_1_is_what_nn_dropout_gives():
+    # On a build where the check fails (MKL's generator on Intel), BernoulliDropout is nn.Dropout
+    # itself, which the bit-for-bit test above still checks; here it says which path ran.
+    print("fast Bernoulli masks:", cpu_bernoulli_is_uniform_draws())
+    x = torch.randn(8, 8)
+    assert BernoulliDropout(0.3).eval()(x) is x and BernoulliDropout(0.0).train()(x) is x
+    torch.testing.assert_close(BernoulliDropout(1.0).train()(x), torch.zeros_like(x))
 
 
 def test_uniform_mask_dropout_keeps_1_minus_p_and_its_gradient_is_the_mask():

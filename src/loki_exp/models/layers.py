@@ -7,19 +7,61 @@ builds exactly that stack from the list of widths, so a model's code can quote t
 
 from __future__ import annotations
 
+import functools
 from typing import Sequence
 
 import torch
 from torch import Tensor, nn
 
 
+@functools.cache
+def cpu_bernoulli_is_uniform_draws() -> bool:
+    """Whether this build's CPU ``bernoulli_(p)`` keeps exactly where a float64 ``torch.rand`` draw is < p.
+
+    Torch's generic CPU kernel does that (a 53-bit uniform from the mt19937 generator per element,
+    compared with p), but one element at a time at ~9 ns; ``torch.rand`` draws the same numbers
+    ~2x faster. Builds with MKL take MKL's own generator on Intel CPUs instead, so this is checked
+    once per process, on a private generator (the global random stream is not touched): masks and
+    the generator's state afterwards must both agree.
+    """
+    generator = torch.Generator().manual_seed(0)
+    reference = torch.empty(1000).bernoulli_(0.7, generator=generator)
+    reference_next = torch.rand(4, generator=generator)
+    generator.manual_seed(0)
+    drawn = (torch.rand(1000, dtype=torch.float64, generator=generator) < 0.7).float()
+    return torch.equal(reference, drawn) and torch.equal(reference_next, torch.rand(4, generator=generator))
+
+
+class BernoulliDropout(nn.Dropout):
+    """``nn.Dropout`` with the same masks, outputs and gradients, drawn ~2x faster on CPU.
+
+    Torch's CPU dropout is ``x * (bernoulli_(1 - p) / (1 - p))``; where
+    :func:`cpu_bernoulli_is_uniform_draws` holds, the Bernoulli mask is drawn as float64 uniforms
+    compared with 1 - p (the same draws from the same generator), and the rest is the same ops, so
+    a fixed seed gives bit-identical runs either way. Anywhere else (another device, a
+    non-contiguous input, MKL's generator) it is ``nn.Dropout`` itself. Why: the intention heads'
+    masks were ~10 % of a LOKI training step (``benchmarks/op_times.py``).
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        if (self.p == 1.0 or self.inplace or x.device.type != "cpu" or not x.is_contiguous()
+                or not cpu_bernoulli_is_uniform_draws()):
+            return super().forward(x)
+        keep = 1.0 - self.p
+        noise = (torch.rand(x.shape, dtype=torch.float64) < keep).to(x.dtype).div_(keep)
+        return x * noise
+
+
 class UniformMaskDropout(nn.Dropout):
     """``nn.Dropout`` whose keep-mask thresholds uniform draws (keep where u >= p), scaled by 1 / (1 - p).
 
-    The same regulariser in distribution, but a different random stream. Why: torch's CPU
-    ``bernoulli_`` draws one element at a time (~9 ns, one thread whatever the thread count),
-    ``rand_like`` ~3 ns; in a LOKI training step the intention heads' 100 masks were ~10 % of the
-    step (``benchmarks/op_times.py``; the model docstring has the measured figures).
+    The same regulariser in distribution, but a different random stream. Why: one float32 draw
+    an element (~3 ns, one thread whatever the thread count) against the two 32-bit draws of the
+    float64 uniform that torch's Bernoulli masks need (:class:`BernoulliDropout`, ~6 ns); in a LOKI
+    training step the intention heads' 100 masks were ~10 % of the step (``benchmarks/op_times.py``;
+    the model docstring has the measured figures).
     """
 
     def forward(self, x: Tensor) -> Tensor:
@@ -30,7 +72,7 @@ class UniformMaskDropout(nn.Dropout):
 
 
 #: ``mlp``'s ``dropout_masks`` choices: torch's Bernoulli masks, or thresholded uniform draws.
-DROPOUT_MASKS: dict[str, type[nn.Dropout]] = {"bernoulli": nn.Dropout, "uniform": UniformMaskDropout}
+DROPOUT_MASKS: dict[str, type[nn.Dropout]] = {"bernoulli": BernoulliDropout, "uniform": UniformMaskDropout}
 
 
 def mlp(

@@ -147,11 +147,14 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   against 2.608 / 0.485 m, 1.435 / 0.286 m, 74.5 / 53.2 % (91.8 / 75.0 %) without. Dropout 0.5
   (with the N = 20 goals above): 2.646 / 0.488 m, 1.184 / 0.272 m, 73.7 / 57.7 % against 0.3's
   2.619 / 0.474 m, 1.198 / 0.282 m, 75.3 / 59.4 %.
-* **Dropout masks** (``dropout_masks``, :class:`~loki_exp.models.layers.UniformMaskDropout`):
-  ``uniform`` thresholds uniform draws instead of torch's Bernoulli sampler, which on CPU draws one
-  element at a time at ~9 ns against ~3 ns (one thread, either thread count). A training step of
-  32 scenes x 20 agents went from 509-515 to 460-463 ms on one thread (two rounds, same process).
-  Same regulariser, another random stream, so the default stays ``bernoulli``: every committed LOKI
+* **Dropout masks** (``dropout_masks``): ``bernoulli`` (:class:`~loki_exp.models.layers.BernoulliDropout`)
+  gives torch's own dropout bit for bit, its masks drawn as the float64 uniforms torch's CPU
+  Bernoulli kernel compares with 1 - p (~6 against ~11 ns an element; the intention heads' masks
+  67 → 44 ms of op time a training step, ``benchmarks/op_times.py``). ``uniform``
+  (:class:`~loki_exp.models.layers.UniformMaskDropout`) thresholds float32 uniform draws instead,
+  ~3 ns an element (one thread, either thread count): a training step of 32 scenes x 20 agents
+  went from 509-515 ms (torch's Bernoulli kernel) to 460-463 ms on one thread (two rounds, same
+  process). Same regulariser, another random stream, so the default stays ``bernoulli``: every committed LOKI
   run used it and its command reproduces it bit for bit. Opt in for new sweeps
   (``model.dropout_masks=uniform``); the validation figures of both are in ``docs/running.md``.
 * **Intention weights** (``intent_weight_power``): the paper's inverse frequencies (up to 40 for
