@@ -43,6 +43,12 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     assert np.allclose(rows["model_ade"], 5.0)
     assert not rows["truth_stays"].any() and not rows["reference_stays"].any()  # everyone walks or drives >= 4 m
     assert (rows["model_samples_stay"] == 0.0).all()  # every sample is the truth shifted by 5 m
+    # the reference extrapolates a vehicle's last step (k = 1): its endpoint lies 25 steps of that
+    # length ahead (rows come per batch and type, so compare the sorted values)
+    batch = collate(samples)
+    last_step = (batch.obs_pos[:, -1] - batch.obs_pos[:, -2]).norm(dim=-1)[batch.agent_type == schema.VEHICLE].numpy()
+    reference_ahead = rows.loc[rows["type"] == "vehicle", "reference_ahead"]
+    assert np.allclose(np.sort(reference_ahead), np.sort(batch.t_fut * last_step), rtol=1e-5)
     # the scenes' actions never change, so persistence is right on every frame; "Moving" is right
     # exactly on the agents whose action is Moving (the turning vehicles' Turn left / right are not)
     assert (rows["reference_correct"] == rows["frames"]).all()
@@ -68,6 +74,7 @@ def test_summary_of_hand_made_rows():
         "model_correct": [5, 0, 10], "reference_correct": [10, 10, 10], "frames": [10, 10, 10],
         "truth_stays": [True, True, False], "model_stays": [False, True, False], "reference_stays": [True, True, True],
         "model_samples_stay": [0.5, 0.1, 0.0],
+        "truth_ahead": [0.0, 7.0, 30.0], "model_ahead": [2.0, 7.0, 40.0], "reference_ahead": [1.0, 7.0, 36.0],
     })
     table = summarise(rows).set_index("last observed action")
     assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
@@ -78,6 +85,8 @@ def test_summary_of_hand_made_rows():
     assert table.loc["Stopped", ["stays truth", "stays model", "stays reference"]].tolist() == [1.0, 0.5, 1.0]
     assert table.loc["Stopped", "stays model samples"] == pytest.approx(0.3)
     assert table.loc["all", "stays model samples"] == pytest.approx(0.2)
+    assert table.loc["Stopped", ["ahead truth", "ahead model", "ahead reference"]].tolist() == [0.0, 2.0, 1.0]
+    assert table.loc["all", "ahead model"] == pytest.approx(21.0)  # the scored agents only: (2 + 40) / 2
 
 
 def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):

@@ -20,3 +20,6 @@ clip_d: 0.0
 faithful: false  # true: ReLU on every MLP's last layer, variety loss on displacements summed over windows, label smoothing
 vehicle_scale: 1.0  # metres per model unit of vehicles' displacements (G, D and the variety loss)
 pedestrian_scale: 1.0  # and of pedestrians' (beyond the paper, which has pedestrians only)
+cv_base: false  # beyond the paper: every decoded step = the constant-velocity displacement + W_hd's offset
+cv_k_vehicle: 1  # displacements averaged for that base (model=cv's k)
+cv_k_pedestrian: 5

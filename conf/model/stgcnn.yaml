@@ -12,3 +12,6 @@ faithful: false  # true: the official code's view-reshapes, skipped TXP layer, p
 norm_per_window: false  # true: BatchNorm statistics of each window, as the original's one-window passes
 vehicle_scale: 1.0  # metres per model unit of vehicles' displacements (in and out; the NLL is in units)
 pedestrian_scale: 1.0  # and of pedestrians' (beyond the paper, which has pedestrians only)
+cv_base: false  # beyond the paper: each step's Gaussian centred on the constant-velocity displacement
+cv_k_vehicle: 1  # displacements averaged for that base (model=cv's k)
+cv_k_pedestrian: 5

@@ -49,6 +49,11 @@ class ConstantVelocity(ForecastModel):
         use = (defined & (age[None] < k[:, None])).to(batch.obs_vel.dtype)
         return (batch.obs_vel * use[..., None]).sum(1) / use.sum(1, keepdim=True).clamp(min=1.0)
 
+    def displacement(self, batch: SceneBatch) -> Tensor:
+        """[A, 2] metres per frame: :meth:`velocity` times the frame interval, the step that the
+        baselines' constant-velocity bases (``cv_base``) start from."""
+        return self.velocity(batch) * batch.dt
+
     @staticmethod
     def persisted_action(actions: Tensor, none_class: int) -> Tensor:
         """[A] the last observed action that is not ``None``; ``Moving`` (0) where there is none."""

@@ -197,7 +197,7 @@ class EvolveGraph(ForecastModel):
 
     def _base_displacement(self, batch: SceneBatch) -> Tensor:
         """[A, 2] metres per frame the rollout starts from: the constant-velocity reference's."""
-        return self.base_velocity.velocity(batch) * batch.dt
+        return self.base_velocity.displacement(batch)
 
     def _encode_history(self, batch: SceneBatch) -> Tensor:
         """Observation GRU state [A, H]; invalid frames keep the previous state."""

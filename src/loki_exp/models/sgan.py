@@ -30,7 +30,10 @@ Not reproduced: the 'global' discriminator and the Social-LSTM grid pooling ('sp
 Beyond the paper (pedestrians only): ``vehicle_scale`` / ``pedestrian_scale`` are the metres per
 model unit of each agent type's displacements, which G and D read and write and the variety loss
 compares (pooling stays in metres); 1 / 1 is the paper. On LOKI-format data a pedestrian unit of
-0.25 m traded vehicles for pedestrians and is left off (docs/baselines_synth.md).
+0.25 m traded vehicles for pedestrians and is left off (docs/baselines_synth.md). ``cv_base=True``
+adds the constant-velocity displacement (the mean of the last ``cv_k_vehicle`` / ``cv_k_pedestrian``
+observed displacements, as ``model=cv`` and EvolveGraph's start) to every step the decoder writes,
+so that W_hd predicts the offset from it; the decoder reads back the whole step. False is the paper.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ from loki_exp.models.layers import mlp, rows
 from loki_exp.data.kinematics import masked_displacements
 from loki_exp.models.agent_frame import type_units
 from loki_exp.models.agent_graph import scene_pairs
+from loki_exp.models.cv import ConstantVelocity
 
 NOISE_MIX = ("global", "ped")
 
@@ -101,8 +105,10 @@ class Generator(nn.Module):
         self.decoder = nn.LSTMCell(embedding_dim, decoder_h_dim)
         self.hidden2pos = nn.Linear(decoder_h_dim, 2)
 
-    def forward(self, obs_disp: Tensor, last_pos: Tensor, scene: Tensor, noise: Tensor, pred_len: int) -> Tensor:
-        """Future displacements [K, A, pred_len, 2]; ``noise`` is [K, A, noise_dim] (one draw per sample)."""
+    def forward(self, obs_disp: Tensor, last_pos: Tensor, scene: Tensor, noise: Tensor, pred_len: int,
+                base: Tensor | None = None) -> Tensor:
+        """Future displacements [K, A, pred_len, 2]; ``noise`` is [K, A, noise_dim] (one draw per
+        sample); ``base`` [A, 2], if given, is added to every step W_hd writes."""
         h = self.encoder(obs_disp)
         if self.pool is not None:
             h = torch.cat([h, self.pool(h, last_pos, scene)], dim=-1)
@@ -111,10 +117,11 @@ class Generator(nn.Module):
         hidden = torch.cat([context.expand(num_samples, -1, -1), noise], dim=-1).flatten(0, 1)
         cell = torch.zeros_like(hidden)
         step = obs_disp[:, -1].repeat(num_samples, 1)
+        base = base.repeat(num_samples, 1) if base is not None else None
         out = []
         for _ in range(pred_len):
             hidden, cell = self.decoder(self.decoder_embed(step), (hidden, cell))
-            step = self.hidden2pos(hidden)
+            step = self.hidden2pos(hidden) if base is None else self.hidden2pos(hidden) + base
             out.append(step)
         return torch.stack(out, dim=1).view(num_samples, num_agents, pred_len, 2)
 
@@ -156,6 +163,9 @@ class SocialGAN(ForecastModel):
         faithful: bool = False,
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 1.0,
+        cv_base: bool = False,
+        cv_k_vehicle: int = 1,
+        cv_k_pedestrian: int = 5,
     ) -> None:
         super().__init__()
         if noise_mix not in NOISE_MIX:
@@ -168,6 +178,7 @@ class SocialGAN(ForecastModel):
         self.d_steps, self.g_steps, self.clip_g, self.clip_d = d_steps, g_steps, clip_g, clip_d
         self.faithful = faithful
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
+        self.base_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian) if cv_base else None
         self.register_buffer("batches_seen", torch.zeros((), dtype=torch.long))  # D/G phase survives resume
         for module in self.modules():  # the original's init_weights: Kaiming-normal Linear weights
             if isinstance(module, nn.Linear):
@@ -190,7 +201,8 @@ class SocialGAN(ForecastModel):
         return masked_displacements(batch.obs_pos, batch.obs_valid)[0] / self.units(batch)
 
     def _generate(self, batch: SceneBatch, noise: Tensor) -> Tensor:
-        return self.generator(self._observed(batch), batch.last_obs_pos, batch.scene, noise, batch.t_fut)
+        base = None if self.base_velocity is None else self.base_velocity.displacement(batch) / self.units(batch)[:, 0]
+        return self.generator(self._observed(batch), batch.last_obs_pos, batch.scene, noise, batch.t_fut, base)
 
     def _targets(self, batch: SceneBatch) -> tuple[Tensor, Tensor, Tensor]:
         """(observed displacements, future displacements (model units), future mask of trained agents)."""

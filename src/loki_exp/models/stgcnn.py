@@ -37,7 +37,10 @@ Beyond the paper (pedestrians only): ``vehicle_scale`` / ``pedestrian_scale`` ar
 model unit of each agent type's displacements, in and out (the NLL in units differs from the one in
 metres by a constant per agent); the graph weights stay in metres. 1 / 1 is the paper; on
 LOKI-format data a pedestrian unit of 0.25 m traded vehicles for pedestrians and is left off
-(docs/baselines_synth.md).
+(docs/baselines_synth.md). ``cv_base=True`` centres each step's Gaussian on the constant-velocity
+displacement (the mean of the last ``cv_k_vehicle`` / ``cv_k_pedestrian`` observed displacements, as
+``model=cv`` and EvolveGraph's start): the network predicts the offset from it, in the NLL and in the
+samples; false is the paper, which predicts the displacements themselves.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from loki_exp.models.layers import rows
 from loki_exp.data.kinematics import masked_displacements
 from loki_exp.models.agent_frame import type_units
 from loki_exp.models.agent_graph import scene_pairs
+from loki_exp.models.cv import ConstantVelocity
 
 GRAPHS = ("velocity_laplacian", "position_adjacency")
 
@@ -185,6 +189,9 @@ class SocialSTGCNN(ForecastModel):
         norm_per_window: bool = False,
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 1.0,
+        cv_base: bool = False,
+        cv_k_vehicle: int = 1,
+        cv_k_pedestrian: int = 5,
     ) -> None:
         super().__init__()
         if graph not in GRAPHS:
@@ -192,6 +199,7 @@ class SocialSTGCNN(ForecastModel):
         self.obs_len, self.pred_len, self.hidden = obs_len, pred_len, hidden
         self.graph, self.faithful = graph, faithful
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
+        self.base_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian) if cv_base else None
         self.st_gcns = nn.ModuleList(
             [STGCNBlock(2 if k == 0 else hidden, hidden, kernel_t, norm_per_window=norm_per_window)
              for k in range(n_stgcnn)]
@@ -212,6 +220,13 @@ class SocialSTGCNN(ForecastModel):
     def units(self, batch: SceneBatch) -> Tensor:
         """[A, 1, 1] metres per model unit of each agent (its type's scale): displacements in and out."""
         return type_units(batch.agent_type, self.vehicle_scale, self.pedestrian_scale, batch.obs_pos.dtype)[:, None, None]
+
+    def base_displacement(self, batch: SceneBatch) -> Tensor:
+        """[A, 1, 2] metres per frame each step's Gaussian is centred on: the constant-velocity
+        displacement with ``cv_base``, else 0 (the paper)."""
+        if self.base_velocity is None:
+            return batch.obs_pos.new_zeros(batch.num_agents, 1, 2)
+        return self.base_velocity.displacement(batch)[:, None]
 
     def forward(self, batch: SceneBatch) -> Tensor:
         """[A, T_fut, 5] raw Gaussian parameters of every agent's future displacements, in its units."""
@@ -239,7 +254,8 @@ class SocialSTGCNN(ForecastModel):
             batch.fut_pos, batch.fut_valid, batch.last_obs_pos, torch.ones_like(batch.fut_valid[:, 0])
         )
         mask = (target_valid & batch.has_loss[:, None]).to(params.dtype)
-        nll = bivariate_nll(params, target / self.units(batch), clamp_pdf=self.faithful) * mask
+        offset = (target - self.base_displacement(batch)) / self.units(batch)
+        nll = bivariate_nll(params, offset, clamp_pdf=self.faithful) * mask
         per_scene = torch.zeros(batch.num_scenes, dtype=params.dtype).index_add(0, batch.scene, nll.sum(1))
         count = torch.zeros(batch.num_scenes, dtype=params.dtype).index_add(0, batch.scene, mask.sum(1))
         scored = count > 0
@@ -259,7 +275,8 @@ class SocialSTGCNN(ForecastModel):
             dx = sx * eps[..., 0]
             dy = sy * (rho * eps[..., 0] + torch.sqrt(1 - rho**2) * eps[..., 1])
             disp = mu[None] + torch.stack([dx, dy], dim=-1)
-        return Forecast(traj=batch.last_obs_pos[None, :, None] + torch.cumsum(disp * self.units(batch), dim=2))
+        disp = disp * self.units(batch) + self.base_displacement(batch)
+        return Forecast(traj=batch.last_obs_pos[None, :, None] + torch.cumsum(disp, dim=2))
 
 
 def bivariate_nll(params: Tensor, target: Tensor, clamp_pdf: bool = False) -> Tensor:

@@ -53,6 +53,16 @@ def correct_intention_frames(forecast: Forecast, batch: SceneBatch, code: int,
     return ((pred == batch.fut_intent) & frame).sum(1), frame.sum(1)
 
 
+def along_last_step(displacement: torch.Tensor, batch: SceneBatch) -> torch.Tensor:
+    """[A] signed length of each agent's ``displacement`` [A, 2] along its last observed step (0 for
+    an agent that did not move): how far ahead an endpoint lies, so that a group whose forecasts
+    overshoot (or fall short of) the truth's progress shows it apart from its sideways error."""
+    step = batch.obs_pos[:, -1] - batch.obs_pos[:, -2]
+    length = step.norm(dim=-1, keepdim=True)
+    heading = torch.where(length > 0, step / length.clamp_min(1e-12), torch.zeros_like(step))
+    return (displacement * heading).sum(-1)
+
+
 def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
                collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
                num_samples: int = 20) -> pd.DataFrame:
@@ -70,7 +80,9 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
             sampled = model.predict(batch, num_samples).traj[:, :, -1]  # [N, A, 2] endpoints
         sampled_stay = ((sampled - batch.last_obs_pos).norm(dim=-1) < STAY_DISTANCE).float().mean(0)
         ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
-        travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
+        paths = (batch.fut_pos, *(f.traj[0] for f in forecasts))
+        travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in paths]
+        ahead = [along_last_step(path[:, -1] - batch.last_obs_pos, batch) for path in paths]
         for name, code, vocabulary, none, scored_class, category in TYPES:
             agents = scored_agents(batch) & (batch.agent_type == code)
             if not agents.any():
@@ -91,6 +103,7 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                 **{f"{who}_stays": (distance[agents] < STAY_DISTANCE).numpy()
                    for who, distance in zip(("truth", "model", "reference"), travel)},
                 "model_samples_stay": sampled_stay[agents].numpy(),
+                **{f"{who}_ahead": along[agents].numpy() for who, along in zip(("truth", "model", "reference"), ahead)},
             }))
     return pd.concat(parts, ignore_index=True)
 
@@ -99,7 +112,8 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     """Per (type, last action) and per type (``all``): intention accuracy of both and the group's
     share of the type's net frame difference; ADE of both over the ADE-scored agents, their ratio,
     and the group's share of the type's summed ADE difference; the fraction of agents that stay
-    (truth, model, reference)."""
+    (truth, model, reference); and over the ADE-scored agents, how far ahead along the last observed
+    step the endpoints lie on average (m; truth, model, reference)."""
     out = []
     for name, typed in rows.groupby("type", sort=False):
         frame_gap = (typed["model_correct"] - typed["reference_correct"]).sum()
@@ -122,6 +136,8 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
                 "share of ADE gap": (ade["model_ade"] - ade["reference_ade"]).sum() / ade_gap if ade_gap else np.nan,
                 **{f"stays {who}": group[f"{who}_stays"].mean() for who in ("truth", "model", "reference")},
                 "stays model samples": group["model_samples_stay"].mean(),
+                **{f"ahead {who}": ade[f"{who}_ahead"].mean() if len(ade) else np.nan
+                   for who in ("truth", "model", "reference")},
             })
     return pd.DataFrame(out)
 
