@@ -162,3 +162,18 @@ def test_trains_and_tests_through_forecast_system_with_two_optimisers(tmp_path) 
     assert int(system.model.batches_seen) == 4 and len(trainer.optimizers) == 2
     trainer.test(system, datamodule=data, verbose=False)
     assert system.results["test"]["test/N4/minADE/all"] <= system.results["test"]["test/N1/ADE/all"]
+
+
+def test_cv_base_makes_a_zero_output_layer_the_constant_velocity_reference() -> None:
+    from loki_exp.models.cv import ConstantVelocity
+
+    torch.manual_seed(0)
+    batch = make_batch(4, num_scenes=2, t_obs=15, t_fut=25, num_agents=4)
+    for cv_base, expected in ((True, ConstantVelocity(1, 5).predict(batch, 1).traj),
+                              (False, batch.last_obs_pos[None, :, None].expand(1, -1, 25, 2))):
+        model = SocialGAN(noise_mix="ped", cv_base=cv_base).eval()
+        torch.nn.init.zeros_(model.generator.hidden2pos.weight)
+        torch.nn.init.zeros_(model.generator.hidden2pos.bias)
+        for samples in (1, 3):  # whatever the noise, every step is the base
+            traj = model.predict(batch, samples).traj
+            torch.testing.assert_close(traj, expected.expand(samples, -1, -1, -1))

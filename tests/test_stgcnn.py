@@ -201,3 +201,17 @@ def test_norm_per_window_makes_a_batch_the_mean_of_its_windows() -> None:
         sum(singles).backward()
         matched = all(torch.allclose(a, p.grad, atol=1e-5, rtol=1e-4) for a, p in zip(batch_grad, model.parameters()))
         assert matched is should_match
+
+
+def test_cv_base_centres_the_gaussian_on_constant_velocity() -> None:
+    """With a zero head the mean is the reference's forecast exactly, and the NLL's target is the
+    offset from it: a batch that moves at constant velocity has zero offset everywhere."""
+    from loki_exp.models.cv import ConstantVelocity
+
+    batch = make_batch(3, num_scenes=2, t_obs=15, t_fut=25, num_agents=4)
+    model = SocialSTGCNN(obs_len=15, pred_len=25, cv_base=True, cv_k_vehicle=1, cv_k_pedestrian=5).eval()
+    model.forward = lambda b: torch.zeros(b.num_agents, 25, 5)
+    torch.testing.assert_close(model.predict(batch, 1).traj, ConstantVelocity(1, 5).predict(batch, 1).traj)
+    plain = SocialSTGCNN(obs_len=15, pred_len=25).eval()
+    plain.forward = model.forward
+    torch.testing.assert_close(plain.predict(batch, 1).traj, batch.last_obs_pos[None, :, None].expand(1, -1, 25, 2))
