@@ -11,6 +11,13 @@
 # Result (bl_stgcnn_final, 5 min 24 s wall): val N = 20 0.865 / 2.301 m, N = 1 1.147 / 3.112 m:
 # vehicles beat constant velocity (3.265 m), pedestrians (0.493 m) do not; pedestrians over-fit
 # (training batches 0.540 m at N = 20 against 0.950 m on validation after 1,050 steps).
+#
+# Since 2026-12-22 (chosen on validation, seed 42, one thread; docs/baselines_synth.md): each step's
+# Gaussian centred on the constant-velocity displacement (model.cv_base, k = 1 / 5 as model=cv) and
+# pedestrians' displacements in quarter metres. Val N = 20 pedestrian / vehicle 0.462 / 2.533 m, N = 1
+# 0.582 / 3.244 m: both agent types beat constant velocity at N = 20 (0.493 / 3.265 m); the base
+# alone gave 0.553 / 2.425 and 0.723 / 3.055 m (pedestrians still behind), neither 0.865 / 2.301 and
+# 1.147 / 3.112 m.
 defaults:
   - override /model: stgcnn
   - override /optimizer: adam
@@ -18,6 +25,9 @@ defaults:
 experiment_name: stgcnn
 epochs: 100
 val_every: 100  # N = 1 and N = 20 validation once, at the end
+model:
+  cv_base: true
+  pedestrian_scale: 0.25
 system:
   lr: 1.0e-3
   protocol: per_agent  # the STGCNN protocol
