@@ -1,2 +1,3 @@
 - +experiment=stgcnn
 - seed=2
+- launcher=joblib

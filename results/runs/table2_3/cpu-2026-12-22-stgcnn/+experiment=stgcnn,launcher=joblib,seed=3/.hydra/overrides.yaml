@@ -1,2 +1,3 @@
 - +experiment=stgcnn
 - seed=3
+- launcher=joblib

@@ -1,2 +1,3 @@
 - +experiment=stgcnn
 - seed=1
+- launcher=joblib

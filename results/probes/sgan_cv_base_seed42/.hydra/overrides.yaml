@@ -1,0 +1,4 @@
+- +experiment=sgan
+- model.cv_base=true
+- threads=1
+- test=false

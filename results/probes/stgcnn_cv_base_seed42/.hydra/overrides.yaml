@@ -1,0 +1,4 @@
+- +experiment=stgcnn
+- model.cv_base=true
+- threads=1
+- test=false
