@@ -14,6 +14,13 @@
 # jumps between validations by more than that; tests/test_configs.py pins 1e-3). Result
 # (bl_sgan_final, 12 min 9 s wall): val N = 20 1.040 / 2.895 m (joint; per agent 0.615 / 2.110),
 # N = 1 1.109 / 4.054 m: vehicles beat constant velocity (3.265 m), pedestrians (0.493 m) do not.
+#
+# Since 2026-12-22 (validation, seed 42, one thread; docs/baselines_synth.md): every decoded step is
+# the constant-velocity displacement plus W_hd's offset (model.cv_base, k = 1 / 5 as model=cv). Val
+# N = 20 (joint) 0.715 / 2.608 m, N = 1 0.619 / 3.486 m: all four ahead of the recipe before; with
+# pedestrians' quarter-metre unit as well 0.690 / 2.523 and 0.699 / 4.090 m (3-4 % better at N = 20,
+# 13-17 % worse at N = 1), left off. Pedestrians stay behind the reference (0.493 m) under the joint
+# protocol (per agent: 0.494 m).
 defaults:
   - override /model: sgan
 
@@ -22,6 +29,7 @@ epochs: 60
 val_every: 60  # N = 1 and N = 20 validation once, at the end
 model:
   pooling: false  # SGAN-20V-20 (see above); true is S-GAN-P
+  cv_base: true
 system:
   lr: 1.0e-3
   protocol: joint  # the S-GAN protocol: best of N per scene
