@@ -1,0 +1,5 @@
+- +experiment=sgan
+- model.cv_base=true
+- model.pedestrian_scale=0.25
+- threads=1
+- test=false
