@@ -1,2 +1,3 @@
 - +experiment=stgcnn
 - experiment_name=bl_stgcnn_final
+- threads=1
