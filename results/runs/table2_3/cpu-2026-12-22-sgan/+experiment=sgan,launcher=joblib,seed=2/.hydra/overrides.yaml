@@ -1,2 +1,3 @@
 - +experiment=sgan
 - seed=2
+- launcher=joblib
