@@ -1,2 +1,3 @@
 - +experiment=sgan
 - experiment_name=bl_sgan_final
+- threads=1
