@@ -443,7 +443,7 @@ class IntentionRows:
 
     @cached_property
     def vehicle_last_one_hot(self) -> Tensor:
-        """[Nv, 8] one-hot last observed action: where the persistence bias goes, once per rollout."""
+        """[Nv, 8] one-hot last observed action: where the persistence bias goes."""
         return F.one_hot(self.vehicle_last_action, schema.NUM_VEHICLE_INTENTS).to(self.zeros.dtype)
 
     @cached_property
@@ -587,15 +587,17 @@ class SceneGraphDecoder(nn.Module):
                 logits_p.masked_fill(self.pedestrian_untrained, UNTRAINED_LOGIT))
 
     def persistence_biased(self, logits_v: Tensor, logits_p: Tensor, agents: IntentionRows) -> tuple[Tensor, Tensor]:
-        """Outside training, each head's logits with b on the last observed action's (the untrained
-        classes' stay ~-1e4); in training, as they are (a fixed offset would be learnt away)."""
+        """Outside training, each head's logits ([rows, C] of one step or [rows, T, C] of a rollout)
+        with b on the last observed action's (the untrained classes' stay ~-1e4); in training, as
+        they are (a fixed offset would be learnt away)."""
         if self.training:
             return logits_v, logits_p
-        if self.vehicle_persistence_bias:
-            logits_v = logits_v + self.vehicle_persistence_bias * agents.vehicle_last_one_hot
-        if self.pedestrian_persistence_bias:
-            logits_p = logits_p + self.pedestrian_persistence_bias * agents.pedestrian_last_one_hot
-        return logits_v, logits_p
+
+        def biased(logits: Tensor, bias: float, one_hot: Tensor) -> Tensor:
+            return logits + bias * (one_hot if logits.dim() == 2 else one_hot[:, None]) if bias else logits
+
+        return (biased(logits_v, self.vehicle_persistence_bias, agents.vehicle_last_one_hot),
+                biased(logits_p, self.pedestrian_persistence_bias, agents.pedestrian_last_one_hot))
 
     @staticmethod
     def intention_input(agents: IntentionRows, logits_v: Tensor, logits_p: Tensor, oracle: Tensor | None) -> Tensor:
@@ -652,12 +654,11 @@ class SceneGraphDecoder(nn.Module):
             h = self.transformer_conv(torch.cat([h, road_nodes]), edges, edge_attr)[:n]
             if self.use_intention:
                 logits_v, logits_p = self.intention_logits(h, agents)
-                predicted_v, predicted_p = self.persistence_biased(logits_v, logits_p, agents)
-                if self.persistence_bias_in_decoder:
-                    logits_v, logits_p = predicted_v, predicted_p
+                if self.persistence_bias_in_decoder:  # else on the reported intentions only, after the rollout
+                    logits_v, logits_p = self.persistence_biased(logits_v, logits_p, agents)
                 intention = self.intention_input(agents, logits_v, logits_p, oracle[:, k] if oracle is not None else None)
-                vehicle_logits.append(predicted_v)
-                pedestrian_logits.append(predicted_p)
+                vehicle_logits.append(logits_v)
+                pedestrian_logits.append(logits_p)
             else:
                 intention = h.new_zeros(n, NUM_INTENT_INPUTS)
             vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
@@ -673,10 +674,13 @@ class SceneGraphDecoder(nn.Module):
             velocities.append(vel)
         if not self.use_intention:
             return DecoderOutput(torch.stack(velocities, dim=1), None, None)
+        vehicle, pedestrian = torch.stack(vehicle_logits, dim=1), torch.stack(pedestrian_logits, dim=1)
+        if not self.persistence_bias_in_decoder:
+            vehicle, pedestrian = self.persistence_biased(vehicle, pedestrian, agents)
         return DecoderOutput(
             torch.stack(velocities, dim=1),
-            agents.scatter(torch.stack(vehicle_logits, dim=1), agents.vehicle),
-            agents.scatter(torch.stack(pedestrian_logits, dim=1), agents.pedestrian),
+            agents.scatter(vehicle, agents.vehicle),
+            agents.scatter(pedestrian, agents.pedestrian),
         )
 
 

@@ -121,7 +121,9 @@ class Generator(nn.Module):
         out = []
         for _ in range(pred_len):
             hidden, cell = self.decoder(self.decoder_embed(step), (hidden, cell))
-            step = self.hidden2pos(hidden) if base is None else self.hidden2pos(hidden) + base
+            step = self.hidden2pos(hidden)
+            if base is not None:
+                step = step + base
             out.append(step)
         return torch.stack(out, dim=1).view(num_samples, num_agents, pred_len, 2)
 

@@ -57,9 +57,8 @@ def along_last_step(displacement: torch.Tensor, batch: SceneBatch) -> torch.Tens
     """[A] signed length of each agent's ``displacement`` [A, 2] along its last observed step (0 for
     an agent that did not move): how far ahead an endpoint lies, so that a group whose forecasts
     overshoot (or fall short of) the truth's progress shows it apart from its sideways error."""
-    step = batch.obs_pos[:, -1] - batch.obs_pos[:, -2]
-    length = step.norm(dim=-1, keepdim=True)
-    heading = torch.where(length > 0, step / length.clamp_min(1e-12), torch.zeros_like(step))
+    step = batch.obs_vel[:, -1]
+    heading = step / step.norm(dim=-1, keepdim=True).clamp_min(1e-12)  # 0 where the step is 0
     return (displacement * heading).sum(-1)
 
 
@@ -80,9 +79,9 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
             sampled = model.predict(batch, num_samples).traj[:, :, -1]  # [N, A, 2] endpoints
         sampled_stay = ((sampled - batch.last_obs_pos).norm(dim=-1) < STAY_DISTANCE).float().mean(0)
         ades = [sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0][0] for f in forecasts]
-        paths = (batch.fut_pos, *(f.traj[0] for f in forecasts))
-        travel = [(path[:, -1] - batch.last_obs_pos).norm(dim=-1) for path in paths]
-        ahead = [along_last_step(path[:, -1] - batch.last_obs_pos, batch) for path in paths]
+        ends = [path[:, -1] - batch.last_obs_pos for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
+        travel = [end.norm(dim=-1) for end in ends]
+        ahead = [along_last_step(end, batch) for end in ends]
         for name, code, vocabulary, none, scored_class, category in TYPES:
             agents = scored_agents(batch) & (batch.agent_type == code)
             if not agents.any():
