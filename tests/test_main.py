@@ -150,7 +150,7 @@ def test_evaluate_overrides_change_keys_the_run_has_and_add_keys_it_predates() -
         apply_overrides(cfg, ["+model.alpha=1"])
 
 
-def test_evaluate_record_adopts_a_test_time_setting_for_the_run(finished_run: Path, tmp_path: Path, capsys) -> None:
+def test_evaluate_record_adopts_a_test_time_setting_for_the_run(finished_run: Path, tmp_path: Path) -> None:
     """--record rewrites a copy's metrics.json at the setting (both stages) and keeps the setting, so
     a later plain evaluate scores the same; recording again replaces the key, once."""
     run_dir = tmp_path / "copy"
@@ -175,8 +175,11 @@ def test_evaluate_record_adopts_a_test_time_setting_for_the_run(finished_run: Pa
         "model.noise=0.25", "+extra_setting=1"]
     restored = json.loads((run_dir / "metrics.json").read_text())
     assert restored["test/N4/minADE/all"] == pytest.approx(written["test/N4/minADE/all"], rel=1e-6)
-    assert evaluate_main([str(run_dir), "--record"]) == 2
-    assert "--record needs the test-time settings" in capsys.readouterr().err
+    (run_dir / "metrics.json").write_text(json.dumps({**restored, "test/N4/minADE/all": 99.0}))
+    assert evaluate_main([str(run_dir), "--record"]) == 0  # no setting: a re-score, settings kept
+    rescored = json.loads((run_dir / "metrics.json").read_text())
+    assert rescored["test/N4/minADE/all"] == pytest.approx(written["test/N4/minADE/all"], rel=1e-6)
+    assert rescored["recorded_test_time_overrides"] == ["model.noise=0.25", "+extra_setting=1"]
 
 
 def test_recorded_overrides_combine_one_entry_per_key_keeping_the_first_plus() -> None:
@@ -192,6 +195,14 @@ def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsy
 
 
 LOKI_FORMAT_METHODS = ("ours_ic_sg", "sgan", "stgcnn", "pecnet", "evolvegraph")
+
+
+def test_a_model_with_nothing_to_fit_writes_its_validation_without_a_test(tmp_path: Path) -> None:
+    """``+experiment=cv test=false`` validates only; its metrics.json must still hold that."""
+    run_in_process(SEARCHPATH, "+experiment=cv", "data=scenes", "test=false", "logger=none", f"hydra.run.dir={tmp_path}")
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["experiment"] == "cv" and metrics["val/N1/ADE/all"] > 0
+    assert not any(k.startswith("test/") for k in metrics)
 
 
 def test_every_method_writes_the_same_metrics_json_keys(tmp_path: Path) -> None:

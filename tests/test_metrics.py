@@ -85,10 +85,11 @@ def test_sample_errors_use_the_last_valid_step_and_mean_over_valid_steps() -> No
         # per agent: ADE min over samples, FDE min over samples, independently
         ("per_agent", {"pedestrian": (1.0, 1.0), "vehicle": (2.5, 2.5), "turn": (1.0, 1.0),
                        "lane_change": (4.0, 4.0), "all": (2.0, 2.0)}),
-        # joint (S-GAN): scene 0 ADE sums 2.2 vs 2.5 -> sample 0; FDE sums 3.2 vs 2 -> sample 1;
-        # scene 1 only agent 2 counts (cut-in and context ignored): sample 0 for both
-        ("joint", {"pedestrian": (1.0, 1.0), "vehicle": (2.6, 2.5), "turn": (1.2, 1.0),
-                   "lane_change": (4.0, 4.0), "all": (6.2 / 3, 2.0)}),
+        # joint (S-GAN), one group per scene and agent type: each group here has one scored agent
+        # (scene 1's cut-in and context agents are ignored; else agent 3 would flip its choice), so
+        # the choice is per agent; the mixed groups are test_joint_protocol_groups_by_scene_and_type's
+        ("joint", {"pedestrian": (1.0, 1.0), "vehicle": (2.5, 2.5), "turn": (1.0, 1.0),
+                   "lane_change": (4.0, 4.0), "all": (2.0, 2.0)}),
         # endpoint (PECNet): agent 0 -> sample 1 (ADE 1.5), agent 1 -> sample 1, agent 2 -> sample 0
         ("endpoint", {"pedestrian": (1.5, 1.0), "vehicle": (2.5, 2.5), "turn": (1.0, 1.0),
                       "lane_change": (4.0, 4.0), "all": (6.5 / 3, 2.0)}),
@@ -101,6 +102,26 @@ def test_best_of_n_protocols_match_hand_values(protocol: str, expected: dict[str
         assert got[f"ADE/{group}"] == pytest.approx(ade), group
         assert got[f"FDE/{group}"] == pytest.approx(fde), group
     assert [got[f"count/{g}"] for g in ("pedestrian", "vehicle", "lane_change", "turn", "all")] == [1, 2, 1, 1, 3]
+
+
+def test_joint_protocol_groups_by_scene_and_type() -> None:
+    """One scene, pedestrians a and b and vehicle c, two samples (ADE = FDE = the distance):
+    sample 0 gives 1 / 3 / 10 m, sample 1 2 / 1 / 20 m. The pedestrians' sum picks sample 1
+    (3 < 4 m): 2 and 1 m, mean 1.5 m, where a per-agent choice gives 1.0 m and a sum over the whole
+    scene (14 < 23 m, the vehicle's choice) 2.0 m; the vehicle keeps sample 0 (10 m)."""
+    batch = collate_scenes([make_scene(np.random.default_rng(1), num_agents=3, t_fut=2)],
+                           agent_radius=20.0, road_radius=35.0)
+    category = torch.zeros(3, len(schema.CATEGORIES), dtype=torch.bool)
+    category[[0, 1], CAT["pedestrian"]] = category[2, CAT["vehicle"]] = True
+    batch = batch.replace(fut_pos=torch.zeros(3, 2, 2), fut_valid=torch.ones(3, 2, dtype=torch.bool),
+                          agent_type=torch.tensor([PED, PED, VEH]), is_target=torch.ones(3, dtype=torch.bool),
+                          has_loss=torch.ones(3, dtype=torch.bool), category=category)
+    traj = torch.tensor([[along_x(d, d) for d in distances] for distances in ((1, 3, 10), (2, 1, 20))],
+                        dtype=torch.float32)
+    got = trajectory_results("joint", traj, batch)
+    assert (got["ADE/pedestrian"], got["FDE/pedestrian"]) == (pytest.approx(1.5), pytest.approx(1.5))
+    assert (got["ADE/vehicle"], got["FDE/vehicle"]) == (pytest.approx(10.0), pytest.approx(10.0))
+    assert trajectory_results("per_agent", traj, batch)["ADE/pedestrian"] == pytest.approx(1.0)
 
 
 def test_single_sample_ade_fde_and_empty_category_is_nan() -> None:
@@ -144,7 +165,7 @@ def test_intention_accuracy_step_accuracy_and_confusion_by_hand() -> None:
     # pedestrian agent 0, sample 0: gt (2, 2), pred (2, 0)
     assert got["intent_acc/pedestrian"].item() == pytest.approx(0.5)
     assert got["minADE/all"].item() == pytest.approx(2.0)
-    assert got["minADE_joint/all"].item() == pytest.approx(6.2 / 3)
+    assert got["minADE_joint/all"].item() == pytest.approx(2.0)  # one scored agent per (scene, type) group
     # the endpoint protocol picks sample 1 for agent 0, whose pedestrian intentions are both right
     metrics = ForecastMetrics(num_samples=2, horizon=2, protocol="endpoint")
     metrics.update(Forecast(traj=traj, vehicle_intent_logits=veh, pedestrian_intent_logits=ped), batch)

@@ -9,6 +9,7 @@ import torch
 from scenes import make_batch
 from tiny_model import RandomScenes
 
+from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch
 from loki_exp.data.datamodule import SceneDataModule
 from loki_exp.metrics import sample_errors
@@ -17,9 +18,11 @@ from loki_exp.system import ForecastSystem
 
 
 def pedestrian_batch(seed: int = 0, num_scenes: int = 4, scale: float = 0.25) -> SceneBatch:
-    """make_batch at 8 -> 12 frames, shrunk to walking speeds (ETH/UCY-like displacements)."""
+    """make_batch at 8 -> 12 frames, shrunk to walking speeds, every agent a pedestrian (ETH/UCY-like)."""
     b = make_batch(seed, num_scenes=num_scenes, t_obs=8, t_fut=12, num_agents=4)
-    return b.replace(obs_pos=b.obs_pos * scale, fut_pos=b.fut_pos * scale, obs_vel=b.obs_vel * scale)
+    return b.replace(obs_pos=b.obs_pos * scale, fut_pos=b.fut_pos * scale, obs_vel=b.obs_vel * scale,
+                     agent_type=torch.full_like(b.agent_type, schema.PEDESTRIAN),
+                     fut_intent=torch.full_like(b.fut_intent, schema.IGNORE_INTENT))  # S-GAN reads no intentions
 
 
 def optimizers(model: SocialGAN, lr: float = 1e-3) -> dict[str, torch.optim.Optimizer]:
@@ -60,6 +63,26 @@ def test_variety_loss_takes_each_windows_best_sample(faithful: bool) -> None:
     loss = model.variety_loss(batch, pred_disp, fut_disp, mask)
     # scene 0: sum over agents/steps of 1 / (agents * steps) = 1; scene 1: 0 -> sum 1 (faithful), mean 0.5
     assert loss.item() == pytest.approx(1.0 if faithful else 0.5, rel=1e-5)
+
+
+def test_variety_loss_by_type_takes_each_agent_types_best_sample_in_a_mixed_window() -> None:
+    """``variety_by_type``: one window of two pedestrians and two vehicles: sample 0 is exact for the pedestrians and
+    1 m off for the vehicles, sample 1 the reverse. Each type's group takes its exact sample, so the
+    loss is 0 (one group for the whole window would leave 0.5 m^2 per agent step either way)."""
+    batch = pedestrian_batch(num_scenes=1).replace(agent_type=torch.tensor([schema.PEDESTRIAN] * 2 + [schema.VEHICLE] * 2))
+    model = SocialGAN(variety_by_type=True)
+    _, fut_disp, mask = model._targets(batch)
+    shift = torch.zeros(2, 4, 12, 2)
+    shift[0, 2:, :, 0] = shift[1, :2, :, 0] = 1.0
+    pred = (batch.fut_pos - batch.last_obs_pos[:, None])[None] + shift
+    pred_disp = torch.diff(pred, dim=2, prepend=torch.zeros_like(pred[:, :, :1]))
+    assert model.variety_loss(batch, pred_disp, fut_disp, mask).item() == pytest.approx(0.0, abs=1e-5)
+    paper = SocialGAN()  # one group per window: either sample leaves half its agents 1 m off
+    assert paper.variety_loss(batch, pred_disp, fut_disp, mask).item() == pytest.approx(0.5, rel=1e-5)
+    shift[1, 2:, :, 0] = 1.0  # sample 1 is now off for everyone: the vehicles still have sample 0's 1 m
+    pred = (batch.fut_pos - batch.last_obs_pos[:, None])[None] + shift
+    pred_disp = torch.diff(pred, dim=2, prepend=torch.zeros_like(pred[:, :, :1]))
+    assert model.variety_loss(batch, pred_disp, fut_disp, mask).item() == pytest.approx(0.5, rel=1e-5)
 
 
 def test_alternates_two_discriminator_batches_and_one_generator_batch() -> None:

@@ -20,7 +20,9 @@
 # N = 20 (joint) 0.715 / 2.608 m, N = 1 0.619 / 3.486 m: all four ahead of the recipe before; with
 # pedestrians' quarter-metre unit as well 0.690 / 2.523 and 0.699 / 4.090 m (3-4 % better at N = 20,
 # 13-17 % worse at N = 1), left off. Pedestrians stay behind the reference (0.493 m) under the joint
-# protocol (per agent: 0.494 m).
+# protocol (per agent: 0.494 m); with the protocol per scene and agent type (the metrics' since
+# 2026-12-22) 0.615 / 2.554 m. The variety loss per window and type (model.variety_by_type) gave
+# 0.699 / 2.378 m, N = 1 0.677 / 3.161 m, and is left off.
 defaults:
   - override /model: sgan
 

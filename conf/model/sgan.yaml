@@ -23,3 +23,4 @@ pedestrian_scale: 1.0  # and of pedestrians' (beyond the paper, which has pedest
 cv_base: false  # beyond the paper: every decoded step = the constant-velocity displacement + W_hd's offset
 cv_k_vehicle: 1  # displacements averaged for that base (model=cv's k)
 cv_k_pedestrian: 5
+variety_by_type: false  # beyond the paper: a window's vehicles and pedestrians take their own best of k (measured, left off: docs/baselines_synth.md)

@@ -20,7 +20,9 @@ have written it with the setting (validation from the last checkpoint, as the fi
 test from ``--ckpt``), and the overrides are kept in ``RUN_DIR/test_time_overrides.yaml``, which
 :func:`load_run_config` applies from then on, so every tool that rebuilds the run (a plain
 ``evaluate``, ``results.paired``, ``predict``) scores what its metrics.json says. The checkpoint
-stays the one the fit chose without the setting.
+stays the one the fit chose without the setting. Without ``--set`` it re-scores the run, with the
+settings it already recorded, under the current code: for a metric whose definition changed (the
+``joint`` protocol's groups, for one), so the run's metrics.json says what the code measures.
 """
 
 from __future__ import annotations
@@ -203,8 +205,6 @@ def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage:
 def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
     """Rewrite ``run_dir``'s metrics.json at ``overrides`` (validation from the last checkpoint, test
     from ``which``) and keep them in :data:`RECORDED_OVERRIDES`; returns the new metrics.json."""
-    if not overrides:
-        raise ValueError("--record needs the test-time settings to adopt (--set KEY=VALUE)")
     kept = combined_overrides(recorded_overrides(run_dir), overrides)
     run, cfg = rebuild(run_dir, kept, on_recorded=False)  # one rebuild (data, model) for both stages
     last = score(run, cfg, run_dir, "last", "val")
@@ -216,7 +216,8 @@ def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
     # fit's (no checkpoint info: a copied run's would name the original's).
     results = {stage: run.system.results[stage] for stage in ("val", "test")}
     payload = update_metrics_file(run_dir / "metrics.json", metrics_record(run.identity, results, None, evaluation))
-    (run_dir / RECORDED_OVERRIDES).write_text(OmegaConf.to_yaml(OmegaConf.create(kept)))
+    if kept:
+        (run_dir / RECORDED_OVERRIDES).write_text(OmegaConf.to_yaml(OmegaConf.create(kept)))
     return payload
 
 
@@ -231,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="metrics file (default: RUN_DIR/metrics.json for a plain test, else RUN_DIR/evaluations/)")
     parser.add_argument("--record", action="store_true",
                         help="adopt the --set values for the run: rewrite its metrics.json (val and test) and "
-                             f"keep them in RUN_DIR/{RECORDED_OVERRIDES}")
+                             f"keep them in RUN_DIR/{RECORDED_OVERRIDES}; without --set, re-score it as it is")
     args = parser.parse_args(argv)
     if args.record:
         if args.out is not None or args.stage != "test":

@@ -10,8 +10,13 @@ are available (``reference/baselines.md`` §2); they differ a lot, so every tabl
 
 * ``per_agent`` (Social-STGCNN, the paper's default): minADE and minFDE each minimised
   independently per agent over the K samples;
-* ``joint`` (S-GAN): per scene and sample, sum the errors of the scene's scored agents; every agent
-  of the scene takes the sample with the smallest sum (ADE and FDE selected separately, as S-GAN);
+* ``joint`` (S-GAN): per scene, agent type and sample, sum the errors of the scene's scored agents
+  of that type; every agent takes its group's sample with the smallest sum (ADE and FDE selected
+  separately, as S-GAN). S-GAN defined it on pedestrian-only scenes; in a LOKI scene a sum over both
+  types would let the vehicles' metre-sized errors choose the pedestrians' sample (the
+  pedestrians' row of a table would then score the vehicles' choice), so each type of a scene is
+  its own group, as if S-GAN's evaluation ran on the scene's pedestrians and on its vehicles
+  (:func:`joint_groups`; on ETH/UCY, pedestrians only, the groups are the scenes);
 * ``endpoint`` (PECNet): per agent the sample whose final point is closest to the ground truth;
   ADE is that sample's ADE (not the min ADE), FDE its endpoint error.
 
@@ -90,8 +95,15 @@ def sample_errors(traj: Tensor, fut_pos: Tensor, fut_valid: Tensor) -> tuple[Ten
     return ade, fde
 
 
+def joint_groups(batch: SceneBatch) -> tuple[Tensor, int]:
+    """The ``joint`` protocol's groups: (group index [A], number of groups), one per scene and agent
+    type. S-GAN's variety loss groups the same way (:class:`loki_exp.models.sgan.SocialGAN`)."""
+    types = len(schema.AGENT_TYPES)
+    return batch.scene * types + batch.agent_type, batch.num_scenes * types
+
+
 def select_by_protocol(
-    ade: Tensor, fde: Tensor, scene: Tensor, scored: Tensor, num_scenes: int, protocol: str
+    ade: Tensor, fde: Tensor, batch: SceneBatch, scored: Tensor, protocol: str
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Best-of-K under ``protocol``: per-agent (ADE [A], FDE [A], sample index [A] for intentions)."""
     if protocol == "per_agent":
@@ -102,14 +114,15 @@ def select_by_protocol(
         return ade.gather(0, index[None]).squeeze(0), best_fde, index
     if protocol == "joint":
         weight = scored.to(ade.dtype)[None]
+        group, num_groups = joint_groups(batch)
 
-        def per_scene_choice(err: Tensor) -> Tensor:
-            totals = torch.zeros(err.shape[0], num_scenes, dtype=err.dtype, device=err.device)
-            totals.index_add_(1, scene, err * weight)
-            return totals.argmin(0)[scene]  # [A]: the chosen sample of each agent's scene
+        def per_group_choice(err: Tensor) -> Tensor:
+            totals = torch.zeros(err.shape[0], num_groups, dtype=err.dtype, device=err.device)
+            totals.index_add_(1, group, err * weight)
+            return totals.argmin(0)[group]  # [A]: the chosen sample of each agent's group
 
-        index = per_scene_choice(ade)
-        fde_index = per_scene_choice(fde)
+        index = per_group_choice(ade)
+        fde_index = per_group_choice(fde)
         return ade.gather(0, index[None]).squeeze(0), fde.gather(0, fde_index[None]).squeeze(0), index
     raise protocol_error(protocol)
 
@@ -142,7 +155,7 @@ class TrajectoryErrors(Metric):
     def update(self, traj: Tensor, batch: SceneBatch) -> None:
         scored = scored_agents(batch)
         ade, fde = sample_errors(traj, batch.fut_pos, batch.fut_valid)
-        ade, fde, _ = select_by_protocol(ade, fde, batch.scene, scored, batch.num_scenes, self.protocol)
+        ade, fde, _ = select_by_protocol(ade, fde, batch, scored, self.protocol)
         masks = category_masks(batch, scored).to(torch.float64)
         self.ade_sum += masks @ ade.to(torch.float64)
         self.fde_sum += masks @ fde.to(torch.float64)
@@ -354,7 +367,7 @@ class ForecastMetrics(torch.nn.Module):
         if all(h is None for h in heads.values()):
             return
         ade, fde = sample_errors(forecast.traj, batch.fut_pos, batch.fut_valid)
-        _, _, index = select_by_protocol(ade, fde, batch.scene, scored_agents(batch), batch.num_scenes, self.protocol)
+        _, _, index = select_by_protocol(ade, fde, batch, scored_agents(batch), self.protocol)
         for agent_type, logits in heads.items():
             if logits is not None:
                 self.intention[agent_type].update(logits, batch, index)

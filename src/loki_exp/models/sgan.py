@@ -34,6 +34,11 @@ compares (pooling stays in metres); 1 / 1 is the paper. On LOKI-format data a pe
 adds the constant-velocity displacement (the mean of the last ``cv_k_vehicle`` / ``cv_k_pedestrian``
 observed displacements, as ``model=cv`` and EvolveGraph's start) to every step the decoder writes,
 so that W_hd predicts the offset from it; the decoder reads back the whole step. False is the paper.
+``variety_by_type=True`` takes the variety loss's min per window and agent type, the groups of the
+``joint`` protocol (:func:`loki_exp.metrics.joint_groups`), instead of per window. Validation,
+seed 42, with the constant-velocity base, pedestrians / vehicles, N = 20 joint: 0.699 / 2.378 m
+against the paper's loss's 0.615 / 2.554 m, N = 1 0.677 / 3.161 against 0.619 / 3.486 m: vehicles
+better, pedestrians worse, left off (docs/baselines_synth.md).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from loki_exp.models.base import ForecastModel
 from loki_exp.models.layers import mlp, rows
 from loki_exp.data.kinematics import masked_displacements
 from loki_exp.models.agent_frame import type_units
+from loki_exp.metrics import joint_groups
 from loki_exp.models.agent_graph import scene_pairs
 from loki_exp.models.cv import ConstantVelocity
 
@@ -168,6 +174,7 @@ class SocialGAN(ForecastModel):
         cv_base: bool = False,
         cv_k_vehicle: int = 1,
         cv_k_pedestrian: int = 5,
+        variety_by_type: bool = False,
     ) -> None:
         super().__init__()
         if noise_mix not in NOISE_MIX:
@@ -177,6 +184,7 @@ class SocialGAN(ForecastModel):
         )
         self.discriminator = Discriminator(embedding_dim, encoder_h_dim_d, mlp_dim, faithful)
         self.noise_mix, self.best_k, self.l2_weight = noise_mix, best_k, l2_weight
+        self.variety_by_type = variety_by_type
         self.d_steps, self.g_steps, self.clip_g, self.clip_d = d_steps, g_steps, clip_g, clip_d
         self.faithful = faithful
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
@@ -221,7 +229,9 @@ class SocialGAN(ForecastModel):
 
     # ------------------------------------------------------------------------------ losses
     def variety_loss(self, batch: SceneBatch, pred_disp: Tensor, fut_disp: Tensor, mask: Tensor) -> Tensor:
-        """min over the k samples of each window's summed squared error / (its agents x steps)."""
+        """min over the k samples of each window's summed squared error / (its agents x steps);
+        with ``variety_by_type`` a window's vehicles and pedestrians are two groups, as the
+        ``joint`` protocol scores them."""
         if self.faithful:
             pred, target = pred_disp, fut_disp
         else:  # the paper's loss on positions (offsets from the last observed position)
@@ -230,10 +240,11 @@ class SocialGAN(ForecastModel):
             mask = batch.fut_valid & batch.has_loss[:, None]
         weight = mask.to(pred.dtype)
         err = (((pred - target[None]) ** 2).sum(-1) * weight).sum(-1)  # [K, A]
-        per_scene = err.new_zeros(err.shape[0], batch.num_scenes).index_add(1, batch.scene, err)
-        count = weight.new_zeros(batch.num_scenes).index_add(0, batch.scene, weight.sum(-1))
+        group, num_groups = joint_groups(batch) if self.variety_by_type else (batch.scene, batch.num_scenes)
+        per_group = err.new_zeros(err.shape[0], num_groups).index_add(1, group, err)
+        count = weight.new_zeros(num_groups).index_add(0, group, weight.sum(-1))
         scored = count > 0
-        best = per_scene.min(dim=0).values[scored] / count[scored]
+        best = per_group.min(dim=0).values[scored] / count[scored]
         if not scored.any():
             return pred.sum() * 0.0
         return best.sum() if self.faithful else best.mean()
