@@ -92,7 +92,7 @@ def test_every_model_config_runs_one_smoke_batch_on_its_own(model: str, tmp_path
         assert "trainer.gradient_clip_val=1.0 is not used" in captured.out + captured.err
 
 
-@pytest.mark.parametrize(("epochs", "every", "expected"), [(25, 5, None), (1, 5, 1), (12, 8, 4), (10, 1, None)])
+@pytest.mark.parametrize(("epochs", "every", "expected"), [(25, 5, None), (1, 5, 1), (12, 8, 4), (10, 1, None), (18, 35, 18)])
 def test_the_last_epoch_always_validates(epochs, every, expected):
     """A recipe validating every 5 epochs, shortened by a debug preset or a sweep, still validates
     at its last epoch (the best checkpoint must exist and see the end of training)."""

@@ -18,6 +18,7 @@ import torch
 from lightning.fabric.utilities.seed import seed_everything
 from lightning.pytorch.callbacks import Callback
 from lightning.pytorch.loggers import TensorBoardLogger
+from lightning.pytorch.trainer.states import TrainerFn
 from rich.console import Console
 from rich.table import Table
 
@@ -32,7 +33,8 @@ log = logging.getLogger(__name__)
 
 class MetricsJsonWriter(Callback):
     """Writes ``metrics.json`` (the record of :func:`~loki_exp.run_record.metrics_record`) after the
-    fit and again after the test, so a run with ``test=false`` has one too.
+    fit (or the validation of a model with nothing to fit) and again after the test, so a run with
+    ``test=false`` has one too.
 
     ``val/...`` keys come from the last validation epoch of the fit, ``test/...`` from the test of
     the best checkpoint; counts are the ``<stage>/N<k>/count/<group>`` keys (scored targets per
@@ -56,6 +58,10 @@ class MetricsJsonWriter(Callback):
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self.write(trainer, pl_module)
+
+    def on_validation_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.state.fn == TrainerFn.VALIDATING:  # trainer.validate: no fit follows (model=cv)
+            self.write(trainer, pl_module)
 
     def on_test_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self.write(trainer, pl_module)

@@ -129,7 +129,8 @@ def build_system(cfg: DictConfig, model: ForecastModel) -> ForecastSystem:
 def trainer_settings_for(model: ForecastModel, trainer_cfg: DictConfig) -> dict[str, Any]:
     """Trainer arguments the run decides: a model that steps itself (manual optimisation, e.g.
     S-GAN) clips inside its step, and Lightning rejects ``gradient_clip_val`` for it; and the last
-    epoch always validates (the checkpoint choice must see the end of training)."""
+    epoch always validates (the checkpoint choice must see the end of training): a run shorter than
+    its recipe's validation period validates once, at its end; a longer one every gcd(epochs, period)."""
     settings: dict[str, Any] = {}
     if model.manual_optimization and trainer_cfg.get("gradient_clip_val"):
         log.warning("%s optimises itself (manual optimisation) and clips inside its own step: "
@@ -137,7 +138,7 @@ def trainer_settings_for(model: ForecastModel, trainer_cfg: DictConfig) -> dict[
         settings["gradient_clip_val"] = None
     every, epochs = trainer_cfg.get("check_val_every_n_epoch"), trainer_cfg.get("max_epochs")
     if every and epochs and epochs > 0 and epochs % every:
-        settings["check_val_every_n_epoch"] = math.gcd(epochs, every)
+        settings["check_val_every_n_epoch"] = epochs if epochs < every else math.gcd(epochs, every)
         log.info("validating every %d epochs instead of %d, so that the last of %d epochs validates",
                  settings["check_val_every_n_epoch"], every, epochs)
     return settings

@@ -248,6 +248,23 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   0.254 m, 70.3 / 58.3 % against 2.547 / 0.458 m, 1.145 / 0.267 m, 73.2 / 61.2 %. Worse at N = 1:
   validation and test share seed 0's four networks with its training split, and other networks'
   traffic does not stand in for them at this budget.
+* Twice the scenarios on the same four networks (``data.source.preset=medium``: 4 x 32 scenarios,
+  2,238 training windows against 1,104, validation 13 scenarios and 372 windows against 6 and 173;
+  seed 42, one thread, validation; ``results/probes/ours_ic_sg_preset_medium_epochs{18,35}_seed42``,
+  the reference ``results/probes/cv_preset_medium``). Model against the reference on that
+  validation split, vehicles / pedestrians N = 1: 18 epochs (the main job's number of steps)
+  3.045 / 0.479 m against 3.696 / 0.515 m (0.82 / 0.93 x), N = 20 1.339 / 0.272 m (0.36 / 0.53 x);
+  35 epochs 3.164 / 0.473 m (0.86 / 0.92 x), 1.281 / 0.274 m. The main job's own validation ratios
+  on ``small`` are 0.78 / 0.94 x and 0.51 x for pedestrians at N = 20: twice the data moves no ratio
+  by more than the seed spread, and twice the steps make the vehicles' N = 1 worse. Validation's
+  pedestrians now include the waiting and stopped ones that ``small``'s validation lacks
+  (persistence 92.5 / 84.8 % accuracy / balanced accuracy against 90.1 / 68.8 %), and the model
+  trails persistence there (88.5 / 75.2 %) as it does on ``small``'s test; the pedestrians'
+  persistence bias b = 4 / 8 gives 90.9 / 81.7 and 92.1 / 84.3 % (python -m loki_exp.evaluate
+  RUN --stage val --set model.pedestrian_persistence_bias=B; ``results/probes/persistence_bias/
+  medium_e18_val_pedestrian_b*.json``), still below persistence's balanced accuracy. So the
+  default stays ``small``: a bigger benchmark does not close the targets' gaps, and would cost
+  every sweep a rerun.
 * ``position_weight`` 0.25 at the KL weight 4 (seed 42, one thread, validation;
   ``results/probes/ours_ic_sg_position_weight_025_seed42``): 2.500 / 0.459 m, 0.993 / 0.248 m,
   72.0 / 58.8 % against the default's 2.537 / 0.457 m, 1.060 / 0.246 m, 72.8 / 57.8 % (N = 20 at

@@ -49,6 +49,8 @@ PRESETS: dict[str, Preset] = {
                    duration=(8.0, 10.0, 9.0)),
     "small": Preset("small", networks=4, scenarios_per_network=16,
                     demand=replace(_CITY, duration=340.0, ego_interval=16.0)),
+    "medium": Preset("medium", networks=4, scenarios_per_network=32,
+                     demand=replace(_CITY, duration=600.0, ego_count=24, ego_interval=20.0)),
     "loki": Preset("loki", networks=14, scenarios_per_network=46, demand=_CITY),
 }
 
