@@ -265,6 +265,13 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   medium_e18_val_pedestrian_b*.json``), still below persistence's balanced accuracy. So the
   default stays ``small``: a bigger benchmark does not close the targets' gaps, and would cost
   every sweep a rerun.
+* Agent-agent edges to 40 m instead of the supplement's 20 m (``model.agent_radius=40
+  data.agent_radius=40``, so that a vehicle sees the queue it will brake for; seed 42, one thread,
+  validation; ``results/probes/ours_ic_sg_agent_radius_40*_seed42``): vehicles / pedestrians N = 1
+  2.742 / 0.483 m, N = 20 0.952 / 0.249 m; with ``scene_context: decoder`` as well 2.654 / 0.469 m,
+  0.909 / 0.242 m. The ``table2_3`` seeds 1-3 at the defaults (one thread) span 2.517-2.572 /
+  0.464-0.489 m and 0.973-1.031 / 0.243-0.251 m: the vehicles' N = 1 is worse with either, their
+  N = 20 up to 7 % better; left off.
 * ``position_weight`` 0.25 at the KL weight 4 (seed 42, one thread, validation;
   ``results/probes/ours_ic_sg_position_weight_025_seed42``): 2.500 / 0.459 m, 0.993 / 0.248 m,
   72.0 / 58.8 % against the default's 2.537 / 0.457 m, 1.060 / 0.246 m, 72.8 / 57.8 % (N = 20 at
