@@ -55,7 +55,12 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   0.281, 73.6 / 59.3 % against **2.554 / 1.175**, 0.278, 76.1 / 61.2 % (lane changes 2.80-3.06
   against 2.36-2.49 m at N = 1). Vehicles gain 5-7 % at N = 1 in both seeds; the intentions move
   within their seed spread (the resting cars' intention gap stays: 55.9 % of their frames against
-  persistence's 74.4 %). k = 2 and 5 were not tried.
+  persistence's 74.4 %). At the current defaults (one thread, validation; ``results/probes/
+  ours_ic_sg_cv_k_vehicle_{2,5}_seed*``), k = 5, seed 42: vehicles N = 1 2.608 m, N = 20 1.084 m;
+  k = 2, seeds 42 / 1 / 2: 2.464 / 2.508 / 2.502 m and 0.991 / 0.980 / 1.028 m, against k = 3's
+  ``table2_3`` seeds 1 / 2: 2.517 / 2.546 m and 0.998 / 1.031 m (0.4 and 1.7 % at N = 1), with the
+  pedestrians' intention balanced accuracy 71.0 / 73.2 % against 73.8 / 77.7 %. Within the seed
+  spread, so k stays 3.
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper:
   none): c_i reads the last observed frame's scene graph once, c' = c + TransformerConv(c, e).
   Why: a pedestrian's constant-velocity endpoint error is 0.5 m or less for 66 % of validation
