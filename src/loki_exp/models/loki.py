@@ -89,7 +89,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   vehicle intentions 79.4 / 55.2 % against 73.2 / 61.2 % (persistence 80.9 / 65.6 %). Without the
   term the z = 0 goal of a resting car is "stay" (92 % of the cars last seen stopped are kept
   within 1 m against 43 %; ``by_action --stage val``), which the intention heads read, but moving
-  agents' N = 1 goals fall short; the pedestrians' N = 20 goals spread better.
+  agents' N = 1 goals fall short; the pedestrians' N = 20 goals spread better. A heavier term
+  (``model.alpha_mode=3``, seeds 1 / 2, one thread, validation; ``results/probes/
+  ours_ic_sg_alpha_mode_3_seed*``) is worse: vehicles N = 1 2.659 / 2.580 m against the ``table2_3``
+  seeds' 2.517 / 2.546 m, pedestrians N = 20 0.262 / 0.257 against 0.251 / 0.243 m; the weight stays 1.
 * **KL weight** (``alpha_kl`` = α1 = 4; paper: 1): the paper gives α1 = α2 = 1 but not the units of
   G, and the balance of the two terms depends on them (here offsets from the constant-velocity
   endpoint in metres for vehicles and 0.25 m for pedestrians; at α1 = 4 training ends with a
