@@ -10,6 +10,10 @@
 # test=false`, 2026-12-20): N = 1 2.646 / 0.461 m, N = 20 1.266 / 0.265 m, vehicle intentions 72.9 %,
 # against 35 epochs' 2.725 / 0.456 m, 1.281 / 0.277 m, 75.0 % in the same setting. The same seed on
 # two threads gave 2.580 / 0.457 m (the thread count alone moves vehicles by 5 %), so 35 stays.
+# 25 epochs at today's defaults (seeds 1 / 2, one thread, validation; results/probes/ours_ic_sg_epochs25_seed*,
+# 2026-12-22): N = 1 vehicles 2.570 / 2.530 m, N = 20 1.102 / 1.068 m and pedestrians 0.278 / 0.266 m,
+# against the table2_3 seeds' 2.517 / 2.546, 0.998 / 1.031 and 0.251 / 0.243 m: fewer steps do not
+# undo the vehicles' gap to the training split, and cost N = 20.
 epochs: 35
 val_every: 35  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
 system:
