@@ -97,7 +97,7 @@ def sample_errors(traj: Tensor, fut_pos: Tensor, fut_valid: Tensor) -> tuple[Ten
 
 def joint_groups(batch: SceneBatch) -> tuple[Tensor, int]:
     """The ``joint`` protocol's groups: (group index [A], number of groups), one per scene and agent
-    type. S-GAN's variety loss groups the same way (:class:`loki_exp.models.sgan.SocialGAN`)."""
+    type. S-GAN's variety loss groups the same way with ``variety_by_type`` (:class:`loki_exp.models.sgan.SocialGAN`)."""
     types = len(schema.AGENT_TYPES)
     return batch.scene * types + batch.agent_type, batch.num_scenes * types
 
