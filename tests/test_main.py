@@ -189,6 +189,26 @@ def test_recorded_overrides_combine_one_entry_per_key_keeping_the_first_plus() -
         "+model.b=3", "model.a=2", "+model.c=4"]
 
 
+def test_heldout_stage_scores_another_simulation_of_the_run_benchmark(finished_run: Path, capsys) -> None:
+    from loki_exp.data.windows import WindowConfig, split_scenarios
+    from loki_exp.evaluate import apply_overrides, heldout_overrides
+
+    cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0
+    overrides = heldout_overrides(cfg, 1)
+    assert overrides == ["data.source.seed=1", "data.windows.test_fraction=0.9", "data.windows.val_fraction=0.05",
+                         "data.source.extra_train_seeds=[]"]
+    windows = apply_overrides(cfg, overrides).data.windows
+    assert OmegaConf.select(apply_overrides(cfg, overrides), "data.source.seed") == 1
+    # the small preset's 64 scenarios: 58 scored, 3 + 3 left unused
+    splits = split_scenarios([f"scenario_{i:03d}" for i in range(64)], WindowConfig.from_mapping(windows))
+    assert [len(splits[s]) for s in ("train", "val", "test")] == [3, 3, 58]
+    with pytest.raises(ValueError, match=r"trained on simulation seeds \[0, 2\]"):
+        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.extra_train_seeds=[2]"), 2)
+    # a run on another data source: a clear error before anything is built
+    assert evaluate_main([str(finished_run), "--stage", "heldout"]) == 2
+    assert "embedded benchmark (data=synth)" in capsys.readouterr().err
+
+
 def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsys) -> None:
     assert evaluate_main([str(tmp_path)]) == 2
     assert "is not the output folder of a loki_exp run" in capsys.readouterr().err

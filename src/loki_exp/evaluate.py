@@ -14,6 +14,15 @@ checkpoint), and ``--stage val`` scores the validation split instead, which is w
 is chosen: never on test. Either writes ``RUN_DIR/evaluations/<stage>[_KEY=VALUE...].json`` unless
 ``--out`` is given, so the run's own metrics.json keeps what the run measured.
 
+``--stage heldout`` scores the run on a fresh simulation of its benchmark preset (``--heldout-seed``,
+default 1: other road networks and traffic than any the run trained or was validated on), 90 % of
+whose scenarios form the test split (:func:`heldout_overrides`); the keys are written as ``test/...``
+into ``evaluations/heldout_seed<S>[...].json``. Why: the ``small`` preset's validation split is 6
+scenarios and its test split 13, too few to hold every action (its validation has no stopped
+pedestrian); a held-out simulation is 58 scenarios that no setting was chosen on. The reference on
+the same split: ``python -m loki_exp +experiment=cv data.source.seed=1 data.windows.test_fraction=0.9
+data.windows.val_fraction=0.05`` (the overrides of :func:`heldout_overrides`).
+
 ``--record`` is for a test-time setting adopted after a run finished (a new default that changes no
 weight, such as the vehicles' persistence bias): the run's metrics.json is rewritten as the run would
 have written it with the setting (validation from the last checkpoint, as the fit's last validation;
@@ -131,8 +140,25 @@ def load_trained(run_dir: Path, which: str) -> Run:
     return run
 
 
-STAGES = ("test", "val")
+STAGES = ("test", "val", "heldout")
 _MISSING = object()
+#: A held-out simulation's split: 90 % of its scenarios are scored, the rest left unused.
+HELDOUT_FRACTIONS = {"test_fraction": 0.9, "val_fraction": 0.05}
+
+
+def heldout_overrides(cfg: DictConfig, seed: int) -> list[str]:
+    """Overrides that make the test split 90 % of the scenarios of simulation ``seed`` of the run's
+    benchmark preset; an error for another data source or a seed the run trained on."""
+    source = cfg.data.source
+    target = str(source.get("_target_", ""))
+    if not target.endswith(".SynthSource"):
+        raise ValueError(f"--stage heldout scores another simulation of the embedded benchmark (data=synth); "
+                         f"this run's data source is {target!r}")
+    trained = [int(source.seed), *(int(s) for s in source.get("extra_train_seeds") or [])]
+    if seed in trained:
+        raise ValueError(f"--heldout-seed {seed}: the run trained on simulation seeds {trained}; give another seed")
+    overrides = [f"data.source.seed={seed}", *(f"data.windows.{k}={v}" for k, v in HELDOUT_FRACTIONS.items())]
+    return overrides + (["data.source.extra_train_seeds=[]"] if "extra_train_seeds" in source else [])
 
 
 def apply_overrides(cfg: DictConfig, overrides: Sequence[str]) -> DictConfig:
@@ -189,17 +215,22 @@ def score(run: Run, cfg: DictConfig, run_dir: Path, which: str, stage: str) -> P
 
 
 def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
-             overrides: Sequence[str] = ()) -> dict:
+             overrides: Sequence[str] = (), heldout_seed: int = 1) -> dict:
     """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
-    ``out`` (default: :func:`default_output`)."""
+    ``out`` (default: :func:`default_output`). ``heldout`` is the test stage of simulation
+    ``heldout_seed`` (:func:`heldout_overrides`)."""
     if stage not in STAGES:  # before anything is built
         raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
+    scored, evaluation = stage, {"evaluated_stage": stage, "evaluation_overrides": list(overrides)}
+    default = default_output(run_dir, stage, overrides)
+    if stage == "heldout":
+        overrides = [*heldout_overrides(load_run_config(run_dir), heldout_seed), *overrides]
+        scored, evaluation["heldout_seed"] = "test", heldout_seed
+        default = default.with_name(default.name.replace("heldout", f"heldout_seed{heldout_seed}", 1))
     run, cfg = rebuild(run_dir, overrides)
-    checkpoint = score(run, cfg, run_dir, which, stage)
-    evaluation = {"evaluated_checkpoint": str(checkpoint), "evaluated_stage": stage,
-                  "evaluation_overrides": list(overrides)}
-    return write_run_record(out or default_output(run_dir, stage, overrides), run.identity, run.system.results,
-                            run.trainer, evaluation)
+    checkpoint = score(run, cfg, run_dir, which, scored)
+    evaluation["evaluated_checkpoint"] = str(checkpoint)
+    return write_run_record(out or default, run.identity, run.system.results, run.trainer, evaluation)
 
 
 def record(run_dir: Path, which: str, overrides: Sequence[str]) -> dict:
@@ -225,7 +256,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m loki_exp.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a run's output folder (it holds .hydra/ and checkpoints/)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
-    parser.add_argument("--stage", choices=STAGES, default="test", help="split to score (default: test)")
+    parser.add_argument("--stage", choices=STAGES, default="test",
+                        help="split to score (default: test; heldout: a fresh simulation of the benchmark)")
+    parser.add_argument("--heldout-seed", type=int, default=1, help="simulation seed of --stage heldout (default 1)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="change a config value before rebuilding (repeatable), e.g. model.sigma_sample=1.5")
     parser.add_argument("--out", type=Path, default=None,
@@ -238,7 +271,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.out is not None or args.stage != "test":
             parser.error("--record writes both stages into RUN_DIR/metrics.json: drop --out and --stage")
         return run_command(lambda: record(args.run_dir, args.ckpt, args.overrides))
-    return run_command(lambda: evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides))
+    return run_command(lambda: evaluate(args.run_dir, args.ckpt, args.out, args.stage, args.overrides,
+                                        args.heldout_seed))
 
 
 if __name__ == "__main__":
