@@ -44,7 +44,7 @@ goal_in_decoder_input: true  # deviation: the decoder GRU also sees G - p (false
 intention_in_state: true  # the predicted intention enters the next state (shared by message passing)
 intention_persistence: 4.0  # intention logits += W one-hot(last observed action), W = 4 I at init (0: off)
 vehicle_persistence_bias: 12.0  # outside training, + b on the last observed action's logit (vehicles; paper: 0; chosen on validation, models.loki docstring)
-pedestrian_persistence_bias: 0.0  # (pedestrians)
+pedestrian_persistence_bias: 16.0  # (pedestrians; chosen on a held-out simulation, evaluate --stage heldout)
 persistence_bias_in_decoder: false  # true: the rollout is conditioned on the biased intentions too (docstring)
 intention_dropout: 0.3  # Dropout after each hidden layer of the intention heads (paper: none; docstring)
 goal_dropout: 0.0  # and of the goal decoder D

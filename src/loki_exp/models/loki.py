@@ -146,7 +146,9 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   3.99 units from it (train split: 4.11 and 3.89): a pedestrian's departure from constant velocity
   (a corner, a crossing, a stop) is hardly predictable from its own track. The sampled goals'
   spread (σ = 1: 4.8 / 3.4 units along / across) matches that of the endpoints, so the best of 20
-  is what 20 draws of an uninformative, calibrated distribution give (minFDE 0.49 m).
+  is what 20 draws of an uninformative, calibrated distribution give (minFDE 0.49 m). On a
+  held-out simulation (``evaluate --stage heldout``, 10,473 pedestrians; ``results/heldout/``) the
+  main job's pedestrians reach 0.269 m, 0.54 x the reference; σ_ped = 1.5 / 2.5 give 0.267 / 0.274 m.
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout
@@ -323,7 +325,7 @@ the model does not observe (LOKI annotates traffic lights in the camera view onl
 the paper's, has no traffic-light input).
 
 That bias is now a switch, **persistence bias** (``vehicle_persistence_bias``,
-``pedestrian_persistence_bias``; paper: none; default 12 for vehicles, 0 for pedestrians): outside
+``pedestrian_persistence_bias``; paper: none; default 12 for vehicles, 16 for pedestrians): outside
 training, b is added to the last observed action's logit (W + b I in the persistence prior; in
 training W is learnt and a fixed offset would only be learnt away). At KL weight 4 the vehicle
 heads' departures still carry no net signal, and the bias now takes them past persistence on
@@ -332,7 +334,8 @@ accuracy / balanced accuracy, vehicle ADE; ``python -m loki_exp.evaluate RUN --s
 +model.vehicle_persistence_bias=B``): b = 0 77.8 / 61.0 %, 2.556 m; b = 4 / 8 / 12 / 16: 81.9 /
 65.1, 83.2 / 66.4, 83.3 / 66.6, 83.2 / 66.6 %, 2.527 / 2.522 / 2.523 / 2.524 m; persistence 80.9 /
 65.6 %. The same b for pedestrians too (a patched checkpoint, W + b I in both heads) lowers their
-balanced accuracy from 76.0 % to 74.8 / 73.7 / 72.3 / 71.1 %, so they keep 0. With b = 12 (the
+balanced accuracy from 76.0 % to 74.8 / 73.7 / 72.3 / 71.1 %, so validation kept them at 0 (a
+held-out simulation did not, below). With b = 12 (the
 best of both vehicle figures) for vehicles, validation / test (``results/probes/persistence_bias/``):
 
 =============  =======================================  =======================================
@@ -370,6 +373,22 @@ the rollout keeps the distribution it was trained on. The committed LOKI runs tr
 were re-scored with it (a test-time switch: the same checkpoints, ``python -m loki_exp.evaluate RUN
 --record --set +model.vehicle_persistence_bias=12.0``; results/README.md); the class default stays
 0, the paper's model, so an older run's config rebuilds what it measured.
+
+The pedestrians' bias was chosen on a held-out simulation (``python -m loki_exp.evaluate RUN --stage
+heldout --set model.pedestrian_persistence_bias=B --set "system.num_samples=[1]"``: simulation seed 1
+of the ``small`` preset, 58 scenarios on other networks, 10,473 pedestrian targets; files in
+``results/heldout/``). The validation split, 6 scenarios, has no stopped pedestrian and few waiting
+ones, and there the model led persistence at b = 0 (91.8 / 76.0 % against 90.1 / 68.8 %); on the
+held-out simulation, as on test, it trails: the heads foresee crossings that do not start (waiting
+pedestrians recalled 58.8 % against persistence's 79.9 %, crossing ones 58.7 against 48.9 %). The
+main job's checkpoint, held-out, N = 1 pedestrians' accuracy / balanced accuracy (persistence
+92.18 / 79.86 %): b = 0 89.79 / 75.49, 2 90.81 / 77.32, 4 91.26 / 78.30, 8 91.69 / 79.73, 12 91.90 /
+80.23, **16 92.10 / 80.52**, 20 92.17 / 80.35, 24 92.18 / 80.11, 32 92.16 / 79.82 %. The vehicles'
+on the same split (persistence 83.75 / 54.45 %): b = 0 77.29 / 48.84, 4 82.69 / 52.91, 8 84.37 /
+54.18, **12 84.78 / 54.61**, 16 84.45 / 54.59, 20 84.10 / 54.51, 24 83.92 / 54.44 %. One rule, the
+highest held-out balanced accuracy, gives 12 for vehicles (the value validation chose) and 16 for
+pedestrians: ``conf/model/loki.yaml``. Trajectories do not move (the bias is on the reported
+intentions only).
 
 At the vehicles' k = 3 base (validation, seed 42; ``python -m loki_exp.results.goal_bounds RUN
 --stage val`` and ``python -m loki_exp.results.by_action RUN --stage val``): the vehicle heads reach

@@ -69,6 +69,9 @@ model:
   goal_in_decoder_input: true
   intention_in_state: true
   intention_persistence: 4.0
+  vehicle_persistence_bias: 12.0
+  pedestrian_persistence_bias: 16.0
+  persistence_bias_in_decoder: false
   intention_dropout: 0.3
   goal_dropout: 0.0
   dropout_masks: bernoulli
@@ -76,7 +79,6 @@ model:
   agent_radius: 20.0
   road_radius: 35.0
   scene_context: none
-  vehicle_persistence_bias: 12.0
 windows:
   obs_len: 15
   pred_len: 25

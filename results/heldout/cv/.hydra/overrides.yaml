@@ -1,0 +1,5 @@
+- +experiment=cv
+- data.source.seed=1
+- data.windows.test_fraction=0.9
+- data.windows.val_fraction=0.05
+- threads=1

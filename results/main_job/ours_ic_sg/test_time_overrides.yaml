@@ -1,0 +1,1 @@
+- model.pedestrian_persistence_bias=16.0
