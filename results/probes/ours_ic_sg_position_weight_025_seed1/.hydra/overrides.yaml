@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- seed=1
+- model.position_weight=0.25
+- threads=1
+- test=false
