@@ -62,6 +62,10 @@ def make_scene(
         category=category,
         road_pos=rng.uniform(-25, 25, (num_roads, 2)).astype(np.float32),
         track_ids=tuple(f"agent-{i}" for i in range(num_agents)),
+        # a red light in view for the first half of the history, green after; vehicles on the ego's road
+        obs_signal=np.stack(np.broadcast_arrays(
+            np.arange(t_obs) < t_obs // 2, 0, np.arange(t_obs) >= t_obs // 2, 0,
+            np.where(types == schema.VEHICLE, 1, -1)[:, None]), axis=-1).astype(np.float32),
     )
 
 

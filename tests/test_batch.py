@@ -1,11 +1,14 @@
 """The batch contract: collation offsets, velocities from the past only, and graph edges."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
+from loki_exp.data.batch import collate_scenes
 from loki_exp.data.graph import scene_edges
-from scenes import make_batch
+from scenes import make_batch, make_scene
 
 
 def test_scene_edges_by_hand():
@@ -49,3 +52,13 @@ def test_batch_invariants_are_checked_where_the_batch_is_made():
     valid[0] = False
     with pytest.raises(ValueError, match="at least one valid observed frame"):
         batch.replace(obs_valid=valid)
+
+
+def test_samples_without_signal_labels_collate_as_no_light_and_an_unknown_road():
+    labelled = make_scene(np.random.default_rng(1), num_agents=2)
+    unlabelled = make_scene(np.random.default_rng(2), num_agents=3)
+    labelled = dataclasses.replace(labelled, obs_signal=np.ones((2, labelled.obs_pos.shape[1], 5), np.float32))
+    batch = collate_scenes([labelled, dataclasses.replace(unlabelled, obs_signal=None)], 20.0, 35.0)
+    assert batch.obs_signal.shape == (5, labelled.obs_pos.shape[1], 5)
+    assert (batch.obs_signal[:2] == 1).all()
+    assert (batch.obs_signal[2:, :, :4] == 0).all() and (batch.obs_signal[2:, :, 4] == -1).all()

@@ -216,6 +216,17 @@ def test_absent_observed_frames_are_not_read():
     assert not torch.equal(predict(net, batch), predict(net, batch.replace(obs_pos=garbage)))
 
 
+@pytest.mark.parametrize("traffic_light_input", [False, True])
+def test_signal_flags_are_read_only_with_the_traffic_light_input(traffic_light_input):
+    batch = make_batch(seed=5)
+    red = torch.zeros_like(batch.obs_signal)
+    red[..., schema.SIGNAL_COLUMNS.index("light_red")] = 1.0
+    net = model(traffic_light_input=traffic_light_input)
+    assert net.encoder_past.input_size == 21 + 5 * traffic_light_input
+    changed = not torch.equal(predict(net, batch), predict(net, batch.replace(obs_signal=red)))
+    assert changed == traffic_light_input
+
+
 # --------------------------------------------------------------------------------- ablations
 def relabel_actions(batch: SceneBatch) -> SceneBatch:
     vehicle = torch.where(batch.agent_type[:, None] == schema.VEHICLE, 3, batch.obs_vehicle_action)

@@ -17,7 +17,8 @@ from loki_exp.data import schema
 from loki_exp.data.errors import DataFormatError
 from loki_exp.data.datamodule import SPLITS, SceneDataModule
 from loki_exp.data.loki import SPLITS as LOKI_SPLITS, LokiSource, load_scenes, load_tracks, rotation_zyx
-from loki_exp.data.loki_format import LABEL3D_HEADER, Box3D, write_label2d, write_label3d, write_odom
+from loki_exp.data.loki.reader import on_ego_road_flag, traffic_light_flags
+from loki_exp.data.loki_format import LABEL3D_HEADER, Box3D, Object2D, write_label2d, write_label3d, write_odom
 from loki_exp.data.windows import WindowConfig
 
 from loki_fixtures import marker, rotation, standard_root, straight, write_scenario
@@ -125,6 +126,48 @@ def test_2d_records_join_on_track_id_not_class(tables) -> None:
     assert pd.isna(attrs.loc[(0, "ped-2d-only"), "class_3d"])
     assert tables.traffic_lights.set_index("frame").loc[5, "states"] == ("Green straight", "Green left")
     assert tables.traffic_signs["sign_type"].tolist() == ["Other"]
+
+
+def test_signal_columns_carry_the_lights_in_view_and_the_ego_road(tables) -> None:
+    # scenario_000 by hand: a red light at frames 0..4, green straight + green left at 5..6, none later;
+    # car-a has a 2D relative_position "0" at 0..9, car-e "r1" at frame 0 only, pedestrians none.
+    tracks = tables.tracks[tables.tracks["scenario"] == "scenario_000"]
+    car_a = tracks[tracks["track_id"] == "car-a"].set_index("frame")[list(schema.SIGNAL_COLUMNS)]
+    assert car_a.loc[0].tolist() == [1, 0, 0, 0, 1]
+    assert car_a.loc[5].tolist() == [0, 0, 0, 1, 1]  # arrows only: no round green
+    assert car_a.loc[9].tolist() == [0, 0, 0, 0, 1] and car_a.loc[10].tolist() == [0, 0, 0, 0, -1]
+    ped = tracks[tracks["track_id"] == "ped-b"].set_index("frame")
+    assert ped.loc[0, list(schema.SIGNAL_COLUMNS)].tolist() == [1, 0, 0, 0, -1]
+    other = tables.tracks[tables.tracks["scenario"] == "scenario_002"]  # no light, no 2D record
+    assert (other[list(schema.SIGNAL_COLUMNS[:-1])] == 0).all().all() and (other["on_ego_road"] == -1).all()
+
+
+def test_light_states_and_relative_positions_by_hand() -> None:
+    where = Path("label2d_0000.json")
+    assert traffic_light_flags(["Red round", "Green straight", "Green left"], where, 3) == (1, 0, 0, 1)
+    assert traffic_light_flags(["Yellow round"], where, 3) == (0, 1, 0, 0)
+    assert traffic_light_flags(["Green round"], where, 3) == (0, 0, 1, 0)
+    assert traffic_light_flags(["Not visible"], where, 3) == (0, 0, 0, 0)
+    assert [on_ego_road_flag(r, where, 1) for r in ("0", "l1", "r2", "None of the above")] == [1, 1, 1, 0]
+
+
+@pytest.mark.parametrize("states, relative, found", [
+    (["Blue round"], "0", "traffic_light_state entry 'Blue round'"),
+    (["Red"], "0", "traffic_light_state entry 'Red'"),
+    (["Red round"], "x3", "relative_position 'x3'"),
+])
+def test_unknown_light_state_or_relative_position_names_file_and_line(tmp_path: Path, states, relative, found) -> None:
+    objects = lambda frame: [
+        Object2D("Car", "c", 1.0, 2.0, 3.0, 4.0, False, {"lane_information": ["Go forward"], "relative_position": relative}),
+        Object2D("Traffic_Light", "light-1", 1.0, 2.0, 3.0, 4.0, True, {"traffic_light_state": states}),
+    ]
+    write_scenario(tmp_path, "scenario_000", 2, [straight("c", "Car", range(2), (0, 0), (5, 0))], objects2d=objects)
+    path = tmp_path / "scenario_000" / "label2d_0000.json"
+    key = '"light-1"' if "light" in found else '"c"'
+    with pytest.raises(DataFormatError, match=found) as info:
+        load_scenes(tmp_path)
+    text = path.read_text()
+    assert (info.value.path, info.value.line) == (path, text[:text.index(key)].count("\n") + 1)
 
 
 def test_literal_none_is_a_missing_action(tmp_path: Path) -> None:

@@ -88,7 +88,7 @@ def test_future_actions_do_not_leak_into_inputs(tables) -> None:
     tracks.loc[future, "action"] = "Stopped"
     before = _by_anchor(build_samples(tables.tracks, tables.road_points, CONFIG))[14]
     after = _by_anchor(build_samples(tracks, tables.road_points, CONFIG))[14]
-    for name in ("obs_pos", "obs_valid", "obs_vehicle_action", "obs_pedestrian_action", "obs_lane"):
+    for name in ("obs_pos", "obs_valid", "obs_vehicle_action", "obs_pedestrian_action", "obs_lane", "obs_signal"):
         np.testing.assert_array_equal(getattr(before, name), getattr(after, name))
     assert not np.array_equal(before.fut_intent, after.fut_intent)
 
@@ -100,6 +100,11 @@ def test_positions_lanes_and_validity(samples) -> None:
     np.testing.assert_allclose(s.fut_pos[car, -1], [1.6 * 39, 3.5], atol=1e-5)
     np.testing.assert_array_equal(s.obs_lane[car, :10], np.tile([0, 0, 1, 0, 0, 0], (10, 1)))
     assert (s.obs_lane[car, 10:] == -1).all()
+    # the red light of frames 0..4, the arrows of 5..6, then none; car-a on the ego's lane in 2D until 9
+    red, arrow, road = (schema.SIGNAL_COLUMNS.index(c) for c in ("light_red", "light_green_arrow", "on_ego_road"))
+    assert s.obs_signal[car, :, red].tolist() == [1] * 5 + [0] * 10
+    assert s.obs_signal[car, :, arrow].tolist() == [0] * 5 + [1] * 2 + [0] * 8
+    assert s.obs_signal[car, :, road].tolist() == [1] * 10 + [-1] * 5
     truck = _agent(s, "truck-d")  # frames 0..16: valid in every observed frame, future frames 15, 16 only
     assert s.obs_valid[truck].all() and s.fut_valid[truck].tolist() == [True, True] + [False] * 23
     assert s.dt == pytest.approx(0.2)

@@ -304,7 +304,7 @@ def observed_windows(tables: LokiTables, scenario: str, config: WindowConfig, an
             scenario=scenario, anchor_frame=grid.f0 + k, dt=grid.dt,
             obs_pos=grid.pos[sel, obs].astype(np.float32), obs_valid=obs_valid,
             obs_vehicle_action=grid.vehicle_action[sel, obs], obs_pedestrian_action=grid.pedestrian_action[sel, obs],
-            obs_lane=grid.lane[sel, obs],
+            obs_lane=grid.lane[sel, obs], obs_signal=grid.signal[sel, obs],
             fut_pos=fut_pos, fut_valid=fut_valid,
             fut_intent=np.full((len(sel), config.pred_len), schema.IGNORE_INTENT, np.int64),
             agent_type=grid.agent_type[sel], agent_class=grid.agent_class[sel],

@@ -61,6 +61,10 @@ class SceneSample:
     #: [A] float32 world heading (rad) of each agent's box at the last observed frame; NaN where the
     #: dataset has none (ETH/UCY). Models may use it to orient an agent-centric frame.
     last_heading: np.ndarray | None = None
+    #: [A, T_obs, 5] float32 :data:`schema.SIGNAL_COLUMNS` (traffic lights in the camera's view, the
+    #: agent on the ego's road); None where the dataset has no such labels (ETH/UCY): no light in
+    #: view, road unknown.
+    obs_signal: np.ndarray | None = None
 
     @property
     def num_agents(self) -> int:
@@ -77,6 +81,7 @@ class SceneBatch:
     obs_vehicle_action: Tensor  # [A, T_obs] long
     obs_pedestrian_action: Tensor  # [A, T_obs] long
     obs_lane: Tensor  # [A, T_obs, 6]
+    obs_signal: Tensor  # [A, T_obs, 5] schema.SIGNAL_COLUMNS
     fut_pos: Tensor  # [A, T_fut, 2]
     fut_valid: Tensor  # [A, T_fut] bool
     fut_intent: Tensor  # [A, T_fut] long
@@ -183,6 +188,15 @@ class Forecast:
         return int(self.traj.shape[0])
 
 
+def _signal_or_unknown(sample: SceneSample) -> np.ndarray:
+    """The sample's signal flags, or those of "no light in view, road unknown" where it has none."""
+    if sample.obs_signal is not None:
+        return sample.obs_signal
+    unknown = np.zeros((*sample.obs_valid.shape, len(schema.SIGNAL_COLUMNS)), np.float32)
+    unknown[..., schema.SIGNAL_COLUMNS.index("on_ego_road")] = -1.0
+    return unknown
+
+
 def collate_scenes(samples: Sequence[SceneSample], agent_radius: float, road_radius: float) -> SceneBatch:
     """Concatenate scenes into one graph batch; edges are built per scene then offset."""
     from loki_exp.data.graph import scene_edges  # local import: graph imports nothing from here
@@ -210,6 +224,7 @@ def collate_scenes(samples: Sequence[SceneSample], agent_radius: float, road_rad
         obs_vehicle_action=cat("obs_vehicle_action", torch.long),
         obs_pedestrian_action=cat("obs_pedestrian_action", torch.long),
         obs_lane=cat("obs_lane", torch.float32),
+        obs_signal=torch.as_tensor(np.concatenate([_signal_or_unknown(s) for s in samples]), dtype=torch.float32),
         fut_pos=cat("fut_pos", torch.float32),
         fut_valid=cat("fut_valid", torch.bool),
         fut_intent=cat("fut_intent", torch.long),

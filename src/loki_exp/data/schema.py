@@ -96,12 +96,24 @@ LANE_COLUMNS: tuple[str, ...] = (
     "lane_change_not_possible", "lane_none_of_the_above",
 )
 
+# ------------------------------------------------------------------------------- signal flags
+#: What LOKI's camera-view environment labels say about the signals at a frame, per agent row
+#: (beyond the paper's inputs; the model reads them only with ``model.traffic_light_input``):
+#: the colours of the traffic lights in view (1/0 each; several lights OR together; all 0 when
+#: none is in view) and whether the agent is on the ego's road (its 2D ``relative_position`` is a
+#: lane number: 1; ``None of the above``: 0; no 2D record: -1, unknown, as for the lane flags).
+SIGNAL_COLUMNS: tuple[str, ...] = ("light_red", "light_yellow", "light_green", "light_green_arrow", "on_ego_road")
+#: The colour words of ``traffic_light_state`` entries ("Red round", "Green left", ...).
+TRAFFIC_LIGHT_COLOURS: tuple[str, ...] = ("Red", "Yellow", "Green")
+TRAFFIC_LIGHT_NOT_VISIBLE = "Not visible"
+RELATIVE_POSITION_OFF_ROAD = "None of the above"
+
 # ------------------------------------------------------------------------------ tracks table
 #: Canonical columns of the tracks table (DESIGN.md): every reader returns exactly these.
 TRACK_COLUMNS: tuple[str, ...] = (
     "scenario", "frame", "t", "track_id", "agent_class", "agent_type",
     "x", "y", "heading", "length", "width", "action",
-) + LANE_COLUMNS
+) + LANE_COLUMNS + SIGNAL_COLUMNS
 
 # --------------------------------------------------------------------------- evaluation groups
 #: Evaluation categories per target (paper Tables 2 and 3), the columns of ``SceneBatch.category``.

@@ -116,6 +116,7 @@ class _Grid:
     pedestrian_action: np.ndarray  # [N, F]
     intent: np.ndarray  # [N, F] class of the current action in the agent's vocabulary, or IGNORE
     lane: np.ndarray  # [N, F, 6]
+    signal: np.ndarray  # [N, F, 5] schema.SIGNAL_COLUMNS (0 lights, -1 on_ego_road where absent)
     lane_change: np.ndarray  # [N, F] bool
     turn: np.ndarray  # [N, F]
     cut_in: np.ndarray  # [N, F]
@@ -180,6 +181,7 @@ def _grid(scenario: str, rows: pd.DataFrame) -> _Grid:
         pedestrian_action=dense(ped_in, schema.PEDESTRIAN_NONE, np.int64),
         intent=dense(row_intent, schema.IGNORE_INTENT, np.int64),
         lane=dense(rows[list(schema.LANE_COLUMNS)].to_numpy(np.float32), -1.0, np.float32),
+        signal=dense(rows[list(schema.SIGNAL_COLUMNS)].to_numpy(np.float32), 0.0, np.float32),
         lane_change=dense(np.isin(action, LANE_CHANGE_STATES) & ~ped_rows, False, bool),
         turn=dense(np.isin(action, TURN_STATES) & ~ped_rows, False, bool),
         cut_in=dense(np.isin(action, CUT_IN_STATES) & ~ped_rows, False, bool),
@@ -249,6 +251,7 @@ def _scenario_windows(scenario: str, grid: _Grid, roads: pd.DataFrame, config: W
             obs_vehicle_action=grid.vehicle_action[sel, start : anchor + 1],
             obs_pedestrian_action=grid.pedestrian_action[sel, start : anchor + 1],
             obs_lane=grid.lane[sel, start : anchor + 1],
+            obs_signal=grid.signal[sel, start : anchor + 1],
             fut_pos=grid.pos[sel, anchor + 1 : end].astype(np.float32),
             fut_valid=present[:, anchor + 1 : end].copy(),
             fut_intent=fut_intent,

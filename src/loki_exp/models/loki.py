@@ -433,6 +433,7 @@ log = logging.getLogger(__name__)
 NUM_INTENT_INPUTS = schema.NUM_VEHICLE_INTENTS + schema.NUM_PEDESTRIAN_INTENTS  # 13
 NUM_LANE_FLAGS = len(schema.LANE_COLUMNS)  # 6
 ENCODER_INPUTS = 2 + NUM_INTENT_INPUTS + NUM_LANE_FLAGS  # 21
+NUM_SIGNAL_FLAGS = len(schema.SIGNAL_COLUMNS)  # 5, with traffic_light_input (beyond the paper)
 #: Logit given to the classes a head is never trained on (None, Cut in): out of every softmax.
 UNTRAINED_LOGIT = -1.0e4
 
@@ -789,6 +790,7 @@ class LokiModel(ForecastModel):
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
         scene_context: str = "none",
+        traffic_light_input: bool = False,
     ) -> None:
         super().__init__()
         if oracle_intention_hz is not None and (not use_intention or oracle_intention_hz <= 0):
@@ -817,8 +819,9 @@ class LokiModel(ForecastModel):
         self.intent_weight_power = intent_weight_power
         self.constant_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian)
 
-        # Observation encoder: GRU(21 -> 64).
-        self.encoder_past = nn.GRUCell(ENCODER_INPUTS, encoder_hidden)
+        # Observation encoder: GRU(21 -> 64); beyond the paper, + 5 signal flags (traffic_light_input).
+        self.traffic_light_input = traffic_light_input
+        self.encoder_past = nn.GRUCell(ENCODER_INPUTS + traffic_light_input * NUM_SIGNAL_FLAGS, encoder_hidden)
         # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder) or
         # for the goal network as well (goal).
         if scene_context not in ("none", "decoder", "goal"):
@@ -923,7 +926,8 @@ class LokiModel(ForecastModel):
         return frame, cv_step
 
     def encode_observation(self, batch: SceneBatch, frame: AgentFrame | None = None) -> Tensor:
-        """c_i = GRU over [relative position, action one-hots, lane flags]; absent frames are skipped."""
+        """c_i = GRU over [relative position, action one-hots, lane flags (, signal flags)]; absent
+        frames are skipped."""
         frame = frame if frame is not None else self.frames(batch)[0]
         relative = frame.to_local(batch.obs_pos - batch.last_obs_pos[:, None])
         actions = torch.cat(
@@ -935,7 +939,10 @@ class LokiModel(ForecastModel):
         ).to(relative.dtype)
         if not self.use_intention:
             actions = torch.zeros_like(actions)
-        inputs = torch.cat([relative, actions, batch.obs_lane.to(relative.dtype)], dim=-1)
+        observed = [relative, actions, batch.obs_lane.to(relative.dtype)]
+        if self.traffic_light_input:
+            observed.append(batch.obs_signal.to(relative.dtype))
+        inputs = torch.cat(observed, dim=-1)
         h = relative.new_zeros(batch.num_agents, self.encoder_past.hidden_size)
         for t in range(batch.t_obs):
             h = torch.where(batch.obs_valid[:, t, None], self.encoder_past(inputs[:, t], h), h)

@@ -98,8 +98,11 @@ class _ScenarioReader:
             frame, t = frame_of_suffix(suffix), time_of_suffix(suffix)
             self.frame_rows.append({"scenario": self.name, "frame": frame, "t": t, "suffix": suffix,
                                     **{f"odom_{k}": v for k, v in odom._asdict().items()}})
+            first_agent = len(self.agent_rows)
             classes_3d = self._read_label3d(paths["label3d"], frame, t, odom)
-            self._read_label2d(paths["label2d"], frame, classes_3d)
+            lights, on_ego_road = self._read_label2d(paths["label2d"], frame, classes_3d)
+            for row in self.agent_rows[first_agent:]:
+                row.update(zip(schema.SIGNAL_COLUMNS, (*lights, on_ego_road.get(row["track_id"], -1))))
 
     def _read_label3d(self, path: Path, frame: int, t: float, odom: Odometry) -> dict[str, str]:
         classes: dict[str, str] = {}
@@ -126,12 +129,19 @@ class _ScenarioReader:
             self.agent_yaw.append(box.yaw)
         return classes
 
-    def _read_label2d(self, path: Path, frame: int, classes_3d: dict[str, str]) -> None:
-        for _, obj in parse_label2d(path):
+    def _read_label2d(self, path: Path, frame: int, classes_3d: dict[str, str]
+                      ) -> tuple[tuple[int, int, int, int], dict[str, int]]:
+        """Records the frame's 2D rows; returns its signal flags (the colours of the lights in view,
+        OR-ed) and each agent's ``on_ego_road`` flag (:data:`schema.SIGNAL_COLUMNS`)."""
+        lights = [0, 0, 0, 0]
+        on_ego_road: dict[str, int] = {}
+        for line, obj in parse_label2d(path):
             base = {"scenario": self.name, "frame": frame, "track_id": obj.track_id}
             attributes = obj.attributes or {}
             if obj.class_name == "Traffic_Light":
-                self.light_rows.append({**base, "states": tuple(attributes.get("traffic_light_state") or ())})
+                states = tuple(attributes.get("traffic_light_state") or ())
+                lights = [max(a, b) for a, b in zip(lights, traffic_light_flags(states, path, line))]
+                self.light_rows.append({**base, "states": states})
             elif obj.class_name == "Traffic_Sign":
                 self.sign_rows.append({**base, "sign_type": attributes.get("traffic_sign_type")})
             elif obj.class_name in schema.AGENT_CLASSES:
@@ -139,6 +149,8 @@ class _ScenarioReader:
                 self.counts["only_2d"] += class_3d is None
                 self.counts["class_mismatch_2d_3d"] += class_3d is not None and class_3d != obj.class_name
                 lanes = attributes.get("lane_information")
+                if attributes.get("relative_position") is not None:  # pedestrians have none
+                    on_ego_road[obj.track_id] = on_ego_road_flag(attributes["relative_position"], path, line)
                 self.attr_rows.append({
                     **base, "class_2d": obj.class_name, "class_3d": class_3d, "top": obj.top, "left": obj.left,
                     "height": obj.height, "width": obj.width, "not_in_lidar": obj.not_in_lidar,
@@ -147,6 +159,38 @@ class _ScenarioReader:
                 })
             else:  # a 2D box of a marker: the 3D rows give its position
                 self.counts["marker_2d"] += 1
+        return tuple(lights), on_ego_road
+
+
+def traffic_light_flags(states: Iterable[str], path: Path, line: int | None) -> tuple[int, int, int, int]:
+    """(red, yellow, green round, green arrow) of one light's ``traffic_light_state`` list; a
+    state that is not ``Not visible`` nor "<Red|Yellow|Green> <shape>" raises, naming the file."""
+    red = yellow = green = arrow = 0
+    for state in states:
+        if state == schema.TRAFFIC_LIGHT_NOT_VISIBLE:
+            continue
+        colour, _, shape = str(state).partition(" ")
+        if colour not in schema.TRAFFIC_LIGHT_COLOURS or not shape:
+            raise DataFormatError(path, line, f"traffic_light_state entry {state!r}",
+                                  f"{schema.TRAFFIC_LIGHT_NOT_VISIBLE!r} or '<colour> <shape>' with a colour "
+                                  f"in {schema.TRAFFIC_LIGHT_COLOURS} (e.g. 'Red round', 'Green left')")
+        red |= colour == "Red"
+        yellow |= colour == "Yellow"
+        green |= colour == "Green" and shape == "round"
+        arrow |= colour == "Green" and shape != "round"
+    return int(red), int(yellow), int(green), int(arrow)
+
+
+def on_ego_road_flag(relative_position: Any, path: Path, line: int | None) -> int:
+    """1 for a lane number relative to the ego's (``0``, ``l1``, ``r2``, ...), 0 for
+    ``None of the above``; anything else raises, naming the file."""
+    text = str(relative_position)
+    if text == schema.RELATIVE_POSITION_OFF_ROAD:
+        return 0
+    if text == "0" or (len(text) > 1 and text[0] in "lr" and text[1:].isdigit()):
+        return 1
+    raise DataFormatError(path, line, f"relative_position {relative_position!r}",
+                          f"'0', 'l<n>', 'r<n>' or {schema.RELATIVE_POSITION_OFF_ROAD!r}")
 
 
 def _agents_frame(readers: list[_ScenarioReader]) -> pd.DataFrame:
@@ -164,7 +208,7 @@ def _agents_frame(readers: list[_ScenarioReader]) -> pd.DataFrame:
 
 
 def _track_dtype(column: str) -> str:
-    if column == "frame" or column in schema.LANE_COLUMNS:
+    if column == "frame" or column in schema.LANE_COLUMNS or column in schema.SIGNAL_COLUMNS:
         return "int64"
     if column in ("t", "x", "y", "heading", "length", "width"):
         return "float64"
