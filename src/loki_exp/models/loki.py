@@ -294,6 +294,20 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   +callbacks.ema.decay=0.99``, seed 42, one thread, ``results/probes/ours_ic_sg_ema_099_seed42``):
   2.535 / 0.458 m, 1.148 / 0.267 m, 73.5 / 61.1 % against 2.547 / 0.458 m, 1.145 / 0.267 m,
   73.2 / 61.2 %: the cosine schedule already ends on averaged-out weights.
+* Traffic lights (``traffic_light_input``; paper: none, although LOKI annotates them in the camera
+  view as environment labels): the encoder also reads, per observed frame, the colours of the lights
+  in view (red, yellow, green, green arrow) and whether the agent is on the ego's road
+  (:data:`~loki_exp.data.schema.SIGNAL_COLUMNS`, 21 + 5 inputs). Why: on simulation seed 0 (all splits)
+  the moving cars on the ego's road travel 9.5 m in the next 5 s when its light is red and 25.2 m
+  when green (30.7 / 22.2 m off it). Seeds 1-3, one thread (``results/probes/
+  ours_ic_sg_traffic_light_input_seed*``), against the ``table2_3`` seeds, vehicles N = 1: validation
+  2.772 / 2.656 / 2.700 m against 2.517 / 2.546 / 2.572 m (lane changes 4.40 / 4.40 / 3.81 against
+  2.31 / 2.45 / 2.72 m), the held-out simulation 3.057 / 3.129 / 3.150 m against 3.150 / 3.306 /
+  3.183 m; pedestrians and every N = 20 figure 1.6-1.8 % worse held-out, vehicle intentions level
+  (``results/heldout/README.md``). The two splits rank it opposite ways for vehicles and alike, against
+  it, for the rest: left off. (A sixth input tried and not kept, the agent's heading to the ego's,
+  cos 2Δψ, so that crossing traffic could read the other phase, made seed 1 worse on both splits:
+  vehicles / pedestrians 2.713 / 0.534 m on validation, 3.244 / 0.513 m held-out.)
 * A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
   pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
 * Other single goals (test-time, the k = 5 main job's checkpoint, vehicles / pedestrians against the
@@ -322,7 +336,7 @@ accuracy; persistence 80.9 / 65.6 %), while pedestrians, already ahead of persis
 against 90.1 / 68.8 %), peak at b = 3 (92.4 / 76.5 %). So the vehicle heads' departures from
 persistence carry no net signal: when a stopped car drives off depends mostly on its signal, which
 the model does not observe (LOKI annotates traffic lights in the camera view only; this model, as
-the paper's, has no traffic-light input).
+the paper's, has no traffic-light input by default: ``traffic_light_input`` above).
 
 That bias is now a switch, **persistence bias** (``vehicle_persistence_bias``,
 ``pedestrian_persistence_bias``; paper: none; default 12 for vehicles, 16 for pedestrians): outside
