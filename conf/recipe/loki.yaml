@@ -14,6 +14,10 @@
 # 2026-12-22): N = 1 vehicles 2.570 / 2.530 m, N = 20 1.102 / 1.068 m and pedestrians 0.278 / 0.266 m,
 # against the table2_3 seeds' 2.517 / 2.546, 0.998 / 1.031 and 0.251 / 0.243 m: fewer steps do not
 # undo the vehicles' gap to the training split, and cost N = 20.
+# AdamW's decoupled weight decay 0.1 / 1.0 (seed 1, one thread; results/probes/ours_ic_sg_adamw_wd*,
+# 2026-12-22): vehicles / pedestrians N = 1 on validation 2.533 / 0.465 and 2.537 / 0.459 m, on the
+# held-out simulation 3.142 / 0.468 and 3.126 / 0.470 m, against the seed's 2.517 / 0.469 and
+# 3.150 / 0.467 m: within 1 %, so the optimiser stays the paper's Adam without decay.
 epochs: 35
 val_every: 35  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
 system:
