@@ -317,7 +317,10 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   the geometric median (Weiszfeld) of 200 draws at σ = 0.5 / 1.0 / 1.5 gave 2.958 / 0.504,
   3.078 / 0.516 and 3.128 / 0.520 m. Shrinking towards constant velocity hurts, so the z = 0 goal is
   not over-confident; s > 1 helps pedestrians by 1-2 % (the decoder falls a little short of its
-  goal) for worse vehicle intentions, and stays off.
+  goal) for worse vehicle intentions, and stays off. On the held-out simulation (the main job's
+  checkpoint at the k = 3 / k = 8 bases, pedestrians only scaled, the same kind of patch, not kept,
+  2026-12-22) s = 0.75 / 0.9 / 1 / 1.25 / 1.5 / 2 gave pedestrians 0.485 / 0.483 / 0.484 / 0.490 /
+  0.500 / 0.531 m at N = 1: there the z = 0 goal is calibrated.
 
 Why the vehicle intentions trail persistence (validation, the model without intention dropout): ``Stopped`` is
 recalled 51 % of the time against persistence's 80 %. Decoding the ground-truth goal gives 88 %
