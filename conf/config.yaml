@@ -28,7 +28,7 @@ val_every: 1
 # core of a 2-core machine allows in under an hour per split (docs/baselines_ethucy.md).
 schedule: paper
 # torch intra-op threads of a run: auto = the usable cores shared among the launcher's side-by-side
-# jobs, less those other processes keep busy (1-minute load average); OMP_NUM_THREADS set in the
+# jobs, less those other processes keep busy (their CPU use over 0.5 s at start); OMP_NUM_THREADS set in the
 # environment wins; a number forces it; null leaves torch's default (one per core). Two threads train
 # LOKI 1.37 x faster than one on an idle 2-core machine, several times slower with the other core
 # busy (loki_exp.runtime). The sweeps fix 1: they are sized for two jobs side by side.

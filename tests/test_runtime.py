@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -87,7 +88,7 @@ def test_parallel_jobs_reads_the_launcher(monkeypatch: pytest.MonkeyPatch) -> No
 
 def test_resolve_threads(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(runtime, "usable_cores", lambda: 8)
-    monkeypatch.setattr(runtime.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
+    monkeypatch.setattr(runtime, "busy_cores", lambda: 2.0)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     assert runtime.resolve_threads("auto") == 6
     assert runtime.resolve_threads("auto", {"n_jobs": 4}) == 2
@@ -99,6 +100,19 @@ def test_resolve_threads(monkeypatch: pytest.MonkeyPatch) -> None:
     for bad in ("many", 0, -1):
         with pytest.raises(ValueError, match="expected a positive number, auto or null"):
             runtime.resolve_threads(bad)
+
+
+def test_busy_cores_sees_a_spinning_process_and_not_a_finished_one() -> None:
+    idle = runtime.busy_cores(0.3)
+    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)  # it is running before the sample starts
+        busy = runtime.busy_cores(0.5)
+    finally:
+        spinner.kill()
+        spinner.wait()
+    after = runtime.busy_cores(0.3)  # a load average would still count it for a minute
+    assert busy - idle > 0.7 and busy - after > 0.7
 
 
 def test_configure_sets_the_thread_count() -> None:

@@ -2,7 +2,10 @@
 
 **Threads.** ``threads: auto`` (the default) gives torch the cores this process may run on, shared
 among the jobs a Hydra launcher runs side by side (``hydra.launcher.n_jobs``), less the cores other
-processes keep busy (the 1-minute load average, as ``make -l`` reads it); at least one. Why: on this
+processes keep busy (their CPU time over :data:`BUSY_SAMPLE_S` at start, :func:`busy_cores`); at
+least one. The 1-minute load average, read before, lags by a minute: the main job started just after
+two evaluations had ended found a load of ~1 on an idle machine, ran on one thread, 16 min 37 s
+instead of ~14 min, and (the thread count changes some float sums) not the committed numbers. Why: on this
 project's 2-core machine a LOKI training step on two threads runs 1.37 x the one-thread speed when
 the other core is free, and several times slower than one thread when it is busy (README "Speed").
 ``OMP_NUM_THREADS`` in the environment, or a number (``threads=1``), overrides the choice. The
@@ -31,6 +34,7 @@ import logging
 import os
 from typing import Mapping
 
+import psutil
 import torch
 
 log = logging.getLogger(__name__)
@@ -75,6 +79,18 @@ def usable_cores() -> int:
     return os.cpu_count() or 1
 
 
+#: Seconds over which :func:`busy_cores` measures the other processes' CPU use at a run's start.
+BUSY_SAMPLE_S = 0.5
+
+
+def busy_cores(interval: float = BUSY_SAMPLE_S) -> float:
+    """How many of this process's usable cores other processes keep busy now: the summed busy
+    fraction of those cores over ``interval`` seconds (this process sleeps meanwhile)."""
+    usage = psutil.cpu_percent(interval=interval, percpu=True)
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(len(usage))
+    return sum(usage[i] for i in cores if i < len(usage)) / 100.0
+
+
 def auto_threads(cores: int, jobs: int, load: float) -> int:
     """Threads for one of ``jobs`` side-by-side jobs on ``cores`` cores with ``load`` of them busy."""
     share = cores // max(1, jobs)
@@ -90,8 +106,7 @@ def resolve_threads(threads: int | str | None, launcher: Mapping | None = None) 
     if threads == "auto":
         if os.environ.get("OMP_NUM_THREADS"):
             return None
-        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
-        return auto_threads(usable_cores(), parallel_jobs(launcher), load)
+        return auto_threads(usable_cores(), parallel_jobs(launcher), busy_cores())
     try:
         count = int(threads)
     except ValueError:
