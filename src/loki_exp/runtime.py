@@ -72,11 +72,16 @@ def parallel_jobs(launcher: Mapping | None) -> int:
     return usable_cores() if n_jobs < 0 else n_jobs
 
 
-def usable_cores() -> int:
-    """Cores this process may run on (its CPU affinity, e.g. a container's or taskset's share)."""
+def _usable_core_ids() -> set[int]:
+    """The cores this process may run on (its CPU affinity, e.g. a container's or taskset's share)."""
     if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
+        return os.sched_getaffinity(0)
+    return set(range(os.cpu_count() or 1))
+
+
+def usable_cores() -> int:
+    """How many cores this process may run on."""
+    return len(_usable_core_ids())
 
 
 #: Seconds over which :func:`busy_cores` measures the other processes' CPU use at a run's start.
@@ -87,8 +92,7 @@ def busy_cores(interval: float = BUSY_SAMPLE_S) -> float:
     """How many of this process's usable cores other processes keep busy now: the summed busy
     fraction of those cores over ``interval`` seconds (this process sleeps meanwhile)."""
     usage = psutil.cpu_percent(interval=interval, percpu=True)
-    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(len(usage))
-    return sum(usage[i] for i in cores if i < len(usage)) / 100.0
+    return sum(usage[i] for i in _usable_core_ids() if i < len(usage)) / 100.0
 
 
 def auto_threads(cores: int, jobs: int, load: float) -> int:

@@ -192,9 +192,8 @@ def _signal_or_unknown(sample: SceneSample) -> np.ndarray:
     """The sample's signal flags, or those of "no light in view, road unknown" where it has none."""
     if sample.obs_signal is not None:
         return sample.obs_signal
-    unknown = np.zeros((*sample.obs_valid.shape, len(schema.SIGNAL_COLUMNS)), np.float32)
-    unknown[..., schema.SIGNAL_COLUMNS.index("on_ego_road")] = -1.0
-    return unknown
+    return np.broadcast_to(np.asarray(schema.SIGNAL_UNKNOWN, np.float32),
+                           (*sample.obs_valid.shape, len(schema.SIGNAL_COLUMNS)))
 
 
 def collate_scenes(samples: Sequence[SceneSample], agent_radius: float, road_radius: float) -> SceneBatch:

@@ -107,8 +107,7 @@ def read_trajectory_file(path: Path) -> pd.DataFrame:
             "width": np.nan,
             "action": None,
             **{col: -1.0 for col in schema.LANE_COLUMNS},
-            **{col: 0.0 for col in schema.SIGNAL_COLUMNS[:-1]},  # no traffic light in view
-            "on_ego_road": -1.0,  # unknown: no ego, no lanes
+            **dict(zip(schema.SIGNAL_COLUMNS, schema.SIGNAL_UNKNOWN)),  # no ego, no lights, no lanes
         }
     )
     ordinal = np.unique(table["frame"].to_numpy(), return_inverse=True)[1]

@@ -103,6 +103,8 @@ LANE_COLUMNS: tuple[str, ...] = (
 #: none is in view) and whether the agent is on the ego's road (its 2D ``relative_position`` is a
 #: lane number: 1; ``None of the above``: 0; no 2D record: -1, unknown, as for the lane flags).
 SIGNAL_COLUMNS: tuple[str, ...] = ("light_red", "light_yellow", "light_green", "light_green_arrow", "on_ego_road")
+#: The signal columns where nothing is known: no light in view, the road unknown (ETH/UCY, absent rows).
+SIGNAL_UNKNOWN: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, -1.0)
 #: The colour words of ``traffic_light_state`` entries ("Red round", "Green left", ...).
 TRAFFIC_LIGHT_COLOURS: tuple[str, ...] = ("Red", "Yellow", "Green")
 TRAFFIC_LIGHT_NOT_VISIBLE = "Not visible"

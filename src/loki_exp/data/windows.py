@@ -116,7 +116,7 @@ class _Grid:
     pedestrian_action: np.ndarray  # [N, F]
     intent: np.ndarray  # [N, F] class of the current action in the agent's vocabulary, or IGNORE
     lane: np.ndarray  # [N, F, 6]
-    signal: np.ndarray  # [N, F, 5] schema.SIGNAL_COLUMNS (0 lights, -1 on_ego_road where absent)
+    signal: np.ndarray  # [N, F, 5] schema.SIGNAL_COLUMNS (schema.SIGNAL_UNKNOWN where absent)
     lane_change: np.ndarray  # [N, F] bool
     turn: np.ndarray  # [N, F]
     cut_in: np.ndarray  # [N, F]
@@ -181,7 +181,7 @@ def _grid(scenario: str, rows: pd.DataFrame) -> _Grid:
         pedestrian_action=dense(ped_in, schema.PEDESTRIAN_NONE, np.int64),
         intent=dense(row_intent, schema.IGNORE_INTENT, np.int64),
         lane=dense(rows[list(schema.LANE_COLUMNS)].to_numpy(np.float32), -1.0, np.float32),
-        signal=dense(rows[list(schema.SIGNAL_COLUMNS)].to_numpy(np.float32), 0.0, np.float32),
+        signal=dense(rows[list(schema.SIGNAL_COLUMNS)].to_numpy(np.float32), schema.SIGNAL_UNKNOWN, np.float32),
         lane_change=dense(np.isin(action, LANE_CHANGE_STATES) & ~ped_rows, False, bool),
         turn=dense(np.isin(action, TURN_STATES) & ~ped_rows, False, bool),
         cut_in=dense(np.isin(action, CUT_IN_STATES) & ~ped_rows, False, bool),
