@@ -216,15 +216,25 @@ def test_absent_observed_frames_are_not_read():
     assert not torch.equal(predict(net, batch), predict(net, batch.replace(obs_pos=garbage)))
 
 
-@pytest.mark.parametrize("traffic_light_input", [False, True])
+@pytest.mark.parametrize("traffic_light_input", [False, True, "vehicles"])
 def test_signal_flags_are_read_only_with_the_traffic_light_input(traffic_light_input):
+    """A red light changes the forecasts of the agents that read the flags, and only theirs (SG off,
+    so no agent sees another's state)."""
     batch = make_batch(seed=5)
+    assert {schema.VEHICLE, schema.PEDESTRIAN} <= set(batch.agent_type.tolist())
     red = torch.zeros_like(batch.obs_signal)
     red[..., schema.SIGNAL_COLUMNS.index("light_red")] = 1.0
-    net = model(traffic_light_input=traffic_light_input)
-    assert net.encoder_past.input_size == 21 + 5 * traffic_light_input
-    changed = not torch.equal(predict(net, batch), predict(net, batch.replace(obs_signal=red)))
-    assert changed == traffic_light_input
+    net = model(traffic_light_input=traffic_light_input, use_scene_graph=False)
+    assert net.encoder_past.input_size == 21 + 5 * bool(traffic_light_input)
+    moved = (predict(net, batch)[0] != predict(net, batch.replace(obs_signal=red))[0]).flatten(1).any(1)
+    vehicle = batch.agent_type == schema.VEHICLE
+    assert bool(moved[vehicle].all()) == bool(traffic_light_input)
+    assert bool(moved[~vehicle].any()) == (traffic_light_input is True)
+
+
+def test_an_unknown_traffic_light_input_is_refused():
+    with pytest.raises(ValueError, match="traffic_light_input='pedestrians'; expected false, true or 'vehicles'"):
+        LokiModel(traffic_light_input="pedestrians")
 
 
 # --------------------------------------------------------------------------------- ablations

@@ -807,7 +807,7 @@ class LokiModel(ForecastModel):
         agent_radius: float = 20.0,
         road_radius: float = 35.0,
         scene_context: str = "none",
-        traffic_light_input: bool = False,
+        traffic_light_input: bool | str = False,
     ) -> None:
         super().__init__()
         if oracle_intention_hz is not None and (not use_intention or oracle_intention_hz <= 0):
@@ -836,9 +836,12 @@ class LokiModel(ForecastModel):
         self.intent_weight_power = intent_weight_power
         self.constant_velocity = ConstantVelocity(cv_k_vehicle, cv_k_pedestrian)
 
-        # Observation encoder: GRU(21 -> 64); beyond the paper, + 5 signal flags (traffic_light_input).
+        # Observation encoder: GRU(21 -> 64); beyond the paper, + 5 signal flags (traffic_light_input):
+        # read by every agent (true) or by vehicles only (``vehicles``: pedestrians read "unknown").
+        if traffic_light_input not in (False, True, "vehicles"):
+            raise ValueError(f"traffic_light_input={traffic_light_input!r}; expected false, true or 'vehicles'")
         self.traffic_light_input = traffic_light_input
-        self.encoder_past = nn.GRUCell(ENCODER_INPUTS + traffic_light_input * NUM_SIGNAL_FLAGS, encoder_hidden)
+        self.encoder_past = nn.GRUCell(ENCODER_INPUTS + bool(traffic_light_input) * NUM_SIGNAL_FLAGS, encoder_hidden)
         # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder) or
         # for the goal network as well (goal).
         if scene_context not in ("none", "decoder", "goal"):
@@ -958,7 +961,11 @@ class LokiModel(ForecastModel):
             actions = torch.zeros_like(actions)
         observed = [relative, actions, batch.obs_lane.to(relative.dtype)]
         if self.traffic_light_input:
-            observed.append(batch.obs_signal.to(relative.dtype))
+            signal = batch.obs_signal.to(relative.dtype)
+            if self.traffic_light_input == "vehicles":
+                unknown = signal.new_tensor(schema.SIGNAL_UNKNOWN)
+                signal = torch.where((batch.agent_type == schema.VEHICLE)[:, None, None], signal, unknown)
+            observed.append(signal)
         inputs = torch.cat(observed, dim=-1)
         h = relative.new_zeros(batch.num_agents, self.encoder_past.hidden_size)
         for t in range(batch.t_obs):
@@ -982,6 +989,13 @@ class LokiModel(ForecastModel):
             frame, cv_step = self.frames(batch)
         goal = frame.to_local(batch.fut_pos[:, -1] - batch.last_obs_pos)
         return goal - self._cv_goal(cv_step, batch.t_fut)
+
+    def goal_endpoints(self, batch: SceneBatch, goals: Tensor, frame: AgentFrame, cv_step: Tensor) -> Tensor:
+        """Where K goals [K, A, 2] (the CVAE's units) put each agent's endpoint: [K, A, 2] world metres
+        (:meth:`ground_truth_goal` inverted; for diagnoses that compare a decode with its goal)."""
+        k = goals.shape[0]
+        local = (goals + self._cv_goal(cv_step, batch.t_fut)[None]).flatten(0, 1)
+        return batch.last_obs_pos[None] + frame.repeat(k).to_world(local).reshape(goals.shape)
 
     def _cv_goal(self, cv_step: Tensor, t_fut: int) -> Tensor:
         return cv_step * t_fut if self.goal_relative_to_cv else torch.zeros_like(cv_step)

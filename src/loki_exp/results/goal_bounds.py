@@ -9,7 +9,11 @@ The LOKI decoder follows a goal; its N = 1 figure decodes the z = 0 goal and its
 * ``ground truth``: the true endpoint (teacher forcing): what the decoder makes of a perfect goal;
 * ``best of 20``: the model's own N = 20 goals (the run's minADE, up to the random draw);
 * ``best of M draws``: M goals drawn at the N = 20 truncation σ, the best one per agent: how much
-  of the goal distribution's mass lies near the truth, whichever 20 points summarise it.
+  of the goal distribution's mass lies near the truth, whichever 20 points summarise it;
+* ``straight to ...`` (no decoder): the model's constant-velocity path with a correction that grows
+  linearly to an endpoint, p^k = p_cv^k + (k / T)(G − p_cv^T), for the true endpoint, the z = 0
+  goal and (best of them) the N = 20 goals. If a straight row is below its decoded row, the
+  decoder loses what its goal gives (it does not reach the goal, or bends away from the path).
 
 and the intention frame accuracy of the single-goal rows (z = 0, ground truth). If the ground
 truth decodes no better than the best of 20, the decoder, not the goals, bounds N = 20; if the
@@ -24,6 +28,7 @@ from typing import Callable, Sequence
 
 import pandas as pd
 import torch
+from torch import Tensor
 
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
@@ -34,13 +39,23 @@ from loki_exp.models.loki import LokiModel
 from loki_exp.results.by_action import TYPES, correct_intention_frames
 
 SINGLE_GOALS = ("z = 0", "ground truth")
+STRAIGHT = {"ground truth": "straight to ground truth", "z = 0": "straight to z = 0",
+            "best of N": "straight, best of N"}
+
+
+def straight_to_endpoint(model: LokiModel, batch: SceneBatch, endpoint: Tensor) -> Tensor:
+    """[..., A, T, 2] world metres: the model's constant-velocity path (its ``cv_k_*`` bases) bent
+    linearly so that it ends at ``endpoint`` [..., A, 2]: p^k = p_cv^k + (k / T)(endpoint − p_cv^T)."""
+    steps = torch.arange(1, batch.t_fut + 1, dtype=endpoint.dtype, device=endpoint.device)
+    cv = batch.last_obs_pos[:, None] + model.constant_velocity.velocity(batch)[:, None] * (steps[:, None] * batch.dt)
+    return cv + (steps / batch.t_fut)[:, None] * (endpoint - cv[:, -1])[..., None, :]
 
 
 def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callable[[list[SceneSample]], SceneBatch],
               batch_size: int, draws: int, num_samples: int = 20) -> pd.DataFrame:
     """One row per agent type: its ADE-scored agents with a known endpoint, the mean ADE of each goal
     choice, and the single goals' intention accuracy (NaN without intention frames)."""
-    sums = {name: {"agents": 0, **{goal: 0.0 for goal in (*SINGLE_GOALS, "best of N", "best of M")},
+    sums = {name: {"agents": 0, **{goal: 0.0 for goal in (*SINGLE_GOALS, *STRAIGHT.values(), "best of N", "best of M")},
                    **{f"frames {goal}": 0 for goal in SINGLE_GOALS}, **{f"correct {goal}": 0 for goal in SINGLE_GOALS}}
             for name, *_ in TYPES}
     for start in range(0, len(samples), batch_size):
@@ -49,13 +64,19 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
             frame, cv_step = model.frames(batch)
             context, decoder_context = model.encode(batch, frame, cv_step)
             decode = lambda goals: model.forecast_goals(batch, decoder_context, goals, frame, cv_step)
-            single = {"z = 0": decode(model.sample_goals(batch, context, 1)),
-                      "ground truth": decode(model.ground_truth_goal(batch, frame, cv_step)[None])}
             sigma = model.truncation_sigma(num_samples, batch.agent_type)
-            best = {"best of N": decode(model.sample_goals(batch, context, num_samples)),
-                    "best of M": decode(model.goal_proposal.sample(context, draws, sigma))}
-        ade = {goal: sample_errors(f.traj, batch.fut_pos, batch.fut_valid)[0].amin(0)
-               for goal, f in {**single, **best}.items()}
+            goals = {"z = 0": model.sample_goals(batch, context, 1),
+                     "ground truth": model.ground_truth_goal(batch, frame, cv_step)[None],
+                     "best of N": model.sample_goals(batch, context, num_samples),
+                     "best of M": model.goal_proposal.sample(context, draws, sigma)}
+            decoded = {name: decode(g) for name, g in goals.items()}
+            single = {name: decoded[name] for name in SINGLE_GOALS}
+            trajectories = {name: f.traj for name, f in decoded.items()}
+            for name, row in STRAIGHT.items():
+                endpoints = model.goal_endpoints(batch, goals[name], frame, cv_step)
+                trajectories[row] = straight_to_endpoint(model, batch, endpoints)
+        ade = {goal: sample_errors(traj, batch.fut_pos, batch.fut_valid)[0].amin(0)
+               for goal, traj in trajectories.items()}
         for name, code, _, _, scored_class, category in TYPES:
             agents = (scored_agents(batch) & (batch.agent_type == code) & batch.fut_valid[:, -1]
                       & batch.category[:, schema.CATEGORIES.index(category)])
@@ -71,8 +92,10 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
     for name, total in sums.items():
         n = max(total["agents"], 1)
         row = {"type": name, "agents": total["agents"]}
-        row.update({f"ADE {goal}": total[goal] / n for goal in SINGLE_GOALS})
+        row.update({f"ADE {goal}": total[goal] / n
+                    for goal in (*SINGLE_GOALS, STRAIGHT["ground truth"], STRAIGHT["z = 0"])})
         row.update({f"minADE best of {num_samples}": total["best of N"] / n,
+                    f"minADE best of {num_samples}, straight": total[STRAIGHT["best of N"]] / n,
                     f"minADE best of {draws} draws": total["best of M"] / n})
         row.update({f"intent acc {goal}": total[f"correct {goal}"] / total[f"frames {goal}"]
                     if total[f"frames {goal}"] else float("nan") for goal in SINGLE_GOALS})
