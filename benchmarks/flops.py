@@ -137,6 +137,7 @@ class Bench:
         rng = np.random.default_rng(0)
         scenes = [make_scene(rng, num_agents=args.agents, num_roads=4, scenario=f"s{i}") for i in range(args.batch_size)]
         self.model.fit_data_statistics(scenes)
+        self.scenes = scenes
         self.batch = collate_scenes(scenes, **self.radii)
         self.one = collate_scenes(scenes[:1], **self.radii)
         self.samples = args.samples

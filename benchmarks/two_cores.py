@@ -15,6 +15,10 @@ Each round runs three set-ups one after the other, so that they see the same mac
   buffer over gloo, as DDP's single bucket does for LOKI's 5 MB of parameters, without DDP's
   overlap of the reduction with the backward), and each applies the same Adam step. Throughput is
   the full batch per shared step. This is what one run gets from ``trainer=ddp_cpu``.
+* ``halves in threads``: one process, one torch thread, two Python threads that each run the loss
+  and backward of half the batch on the shared model (gradients accumulate in place; aten ops
+  release the GIL), then one Adam step: whether one process could use the second core without
+  processes (not a run mode: the GIL holds the forward's Python).
 
 A step is the training step of ``benchmarks/flops.py`` (``loss`` + backward + Adam on a batch of
 ``--batch-size`` scenes x ``--agents`` agents), timed for ``--seconds`` after two warm-up steps, in a
@@ -51,6 +55,7 @@ class Setup:
     processes: int
     threads: int  # torch threads per process
     shared: bool = False  # the processes share each step (data parallel) instead of running their own
+    halves_in_threads: bool = False  # two Python threads share each step, half the batch each
 
 
 SETUPS: dict[str, Setup] = {
@@ -58,6 +63,7 @@ SETUPS: dict[str, Setup] = {
     "two threads": Setup(1, 2),
     "side by side": Setup(2, 1),
     "data parallel": Setup(2, 1, shared=True),
+    "halves in threads": Setup(1, 1, halves_in_threads=True),
 }
 
 
@@ -76,6 +82,12 @@ def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, ba
     if setup.shared:
         dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=setup.processes)
         step = partial(bench.train_step, before_update=average_gradients)
+    if setup.halves_in_threads:
+        from loki_exp.data.batch import collate_scenes
+
+        middle = len(bench.scenes) // 2
+        halves = [collate_scenes(part, **bench.radii) for part in (bench.scenes[:middle], bench.scenes[middle:])]
+        step = partial(threaded_halves_step, bench, halves)
     warm_up = time.perf_counter()
     for _ in range(2):
         step()
@@ -98,6 +110,22 @@ def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, ba
     dist.all_reduce(longest, op=dist.ReduceOp.MAX)
     dist.destroy_process_group()
     results.put(args.batch_size * steps / float(longest) if rank == 0 else 0.0)
+
+
+def threaded_halves_step(bench, halves) -> None:
+    """One training step as two Python threads, each the loss (halved) and backward of one of the
+    two ``halves`` (batches) on the shared model, then Adam: the gradient is the mean of the halves'."""
+    import threading
+
+    bench.model.train()
+    bench.optimizer.zero_grad()
+    backward = lambda batch: (bench.model.loss(batch)["total"] / 2).backward()
+    workers = [threading.Thread(target=backward, args=(half,)) for half in halves]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    bench.optimizer.step()
 
 
 def average_gradients(model) -> None:

@@ -45,7 +45,7 @@ def test_two_cores_reports_both_ways_against_one_thread(monkeypatch, capsys):
     assert all(name in round_line for name in two_cores.SETUPS)
     median = next(line for line in out.splitlines() if "median against one thread" in line)
     ratios = [float(part.split()[-2]) for part in median.split(":", 1)[1].split(";")]
-    assert len(ratios) == 3 and all(r >= 0 for r in ratios)  # a busy machine can starve two threads to ~0.00 x
+    assert len(ratios) == len(two_cores.SETUPS) - 1 and all(r >= 0 for r in ratios)  # a busy machine can starve two threads to ~0.00 x
     args = two_cores.argparse.Namespace(experiment="ours_ic_sg", batch_size=2, agents=4, seconds=0.1, samples=20)
     assert two_cores.throughput(args, two_cores.Setup(2, 1)) > 0  # scenes per second, summed over both
 

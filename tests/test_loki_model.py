@@ -546,3 +546,24 @@ def test_goal_residual_base_heads_straight_for_the_goal_when_the_head_adds_nothi
     torch.testing.assert_close(world, line, atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="residual_base"):
         model(residual_base="straight")
+
+
+def test_pedestrians_can_head_for_the_goal_while_vehicles_keep_constant_velocity():
+    """pedestrian_residual_base=goal: with a zero trajectory head, decoding the ground-truth goal walks
+    each pedestrian the straight line to its endpoint and each vehicle at its constant velocity."""
+    batch = make_batch(seed=6)
+    pedestrian = batch.agent_type == schema.PEDESTRIAN
+    assert pedestrian.any() and (~pedestrian).any()
+    net = constant_velocity_decoder(model(pedestrian_residual_base="goal"))
+    frame, cv_step = net.frames(batch)
+    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
+    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
+    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+    fraction = torch.arange(1, batch.t_fut + 1, dtype=torch.float32) / batch.t_fut
+    line = batch.last_obs_pos[:, None] + (batch.fut_pos[:, -1] - batch.last_obs_pos)[:, None] * fraction[None, :, None]
+    steps = torch.arange(1, batch.t_fut + 1, dtype=torch.float32)
+    cv = batch.last_obs_pos[:, None] + net.constant_velocity.velocity(batch)[:, None] * batch.dt * steps[None, :, None]
+    torch.testing.assert_close(world[pedestrian], line[pedestrian], atol=1e-4, rtol=0)
+    torch.testing.assert_close(world[~pedestrian], cv[~pedestrian], atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="pedestrian_residual_base='straight'"):
+        model(pedestrian_residual_base="straight")

@@ -588,6 +588,7 @@ class SceneGraphDecoder(nn.Module):
         vehicle_persistence_bias: float = 0.0,
         pedestrian_persistence_bias: float = 0.0,
         persistence_bias_in_decoder: bool = False,
+        pedestrian_residual_base: str | None = None,
     ) -> None:
         super().__init__()
         # Persistence prior of each head: logits += W · one-hot(last observed action), W = gain · I at
@@ -602,9 +603,12 @@ class SceneGraphDecoder(nn.Module):
         self.use_intention, self.use_scene_graph = use_intention, use_scene_graph
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
-        if residual_base not in ("cv", "goal"):
-            raise ValueError(f"residual_base={residual_base!r}; expected 'cv' or 'goal'")
-        self.residual_velocity, self.residual_base = residual_velocity, residual_base
+        pedestrian_residual_base = residual_base if pedestrian_residual_base is None else pedestrian_residual_base
+        for name, base in (("residual_base", residual_base), ("pedestrian_residual_base", pedestrian_residual_base)):
+            if base not in ("cv", "goal"):
+                raise ValueError(f"{name}={base!r}; expected 'cv' or 'goal'")
+        self.residual_velocity = residual_velocity
+        self.residual_base, self.pedestrian_residual_base = residual_base, pedestrian_residual_base
         self.agent_radius, self.road_radius = agent_radius, road_radius
         self.edge_attr = mlp(edge_attr_sizes)
         self.road_node_embedding = nn.Parameter(0.1 * torch.randn(state))
@@ -680,6 +684,20 @@ class SceneGraphDecoder(nn.Module):
         return agents.zeros.index_put((agents.vehicle,), vehicle_rows).index_put((agents.pedestrian,), pedestrian_rows)
 
     # ------------------------------------------------------------------------------- rollout
+    def goal_base_rows(self, agent_type: Tensor) -> Tensor | None:
+        """[N, 1] True where a node's residual base heads for its goal, when the two agent types'
+        bases differ; None when they are the same (no per-row choice to make)."""
+        if self.residual_base == self.pedestrian_residual_base:
+            return None
+        return ((agent_type == schema.PEDESTRIAN) == (self.pedestrian_residual_base == "goal"))[:, None]
+
+    def residual_step(self, heads_for_goal: Tensor | None, cv_step: Tensor, to_goal: Tensor) -> Tensor:
+        """The base the trajectory head's output is added to: the constant-velocity step or the step
+        straight for G ((G − p) / steps left), per agent type (``residual_base``, ``pedestrian_residual_base``)."""
+        if heads_for_goal is None:
+            return cv_step if self.residual_base == "cv" else to_goal
+        return torch.where(heads_for_goal, to_goal, cv_step)
+
     def forward(
         self,
         batch: SceneBatch,
@@ -707,6 +725,7 @@ class SceneGraphDecoder(nn.Module):
         agents = IntentionRows.of(is_vehicle, last_action, h.dtype)
         road_motion = torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)  # static nodes
         road_nodes = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
+        heads_for_goal = self.goal_base_rows(batch.agent_type.repeat(num_samples))  # [N, 1] bool or None
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
         vel = cv_step  # the observed velocity before the first step
         velocities, vehicle_logits, pedestrian_logits = [], [], []
@@ -732,7 +751,7 @@ class SceneGraphDecoder(nn.Module):
                 intention = h.new_zeros(n, NUM_INTENT_INPUTS)
             vel = self.trajectory_predictor(torch.cat([h, intention], dim=-1))
             if self.residual_velocity:  # the step that keeps constant velocity, or that heads straight for G
-                vel = vel + (cv_step if self.residual_base == "cv" else (goal - pos) / (batch.t_fut - k))
+                vel = vel + self.residual_step(heads_for_goal, cv_step, (goal - pos) / (batch.t_fut - k))
             pos = pos + vel
             gru_in = [vel, pos]
             if self.goal_in_decoder_input:
@@ -790,6 +809,7 @@ class LokiModel(ForecastModel):
         frame_min_speed: float = 1.0,
         residual_velocity: bool = True,
         residual_base: str = "cv",
+        pedestrian_residual_base: str | None = None,
         goal_relative_to_cv: bool = True,
         cv_k_vehicle: int = 1,
         cv_k_pedestrian: int = 5,
@@ -864,6 +884,7 @@ class LokiModel(ForecastModel):
             intention_dropout=intention_dropout, dropout_masks=dropout_masks, agent_radius=agent_radius,
             road_radius=road_radius, vehicle_persistence_bias=vehicle_persistence_bias,
             pedestrian_persistence_bias=pedestrian_persistence_bias, persistence_bias_in_decoder=persistence_bias_in_decoder,
+            pedestrian_residual_base=pedestrian_residual_base,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
