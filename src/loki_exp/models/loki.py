@@ -307,7 +307,14 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   (``results/heldout/README.md``). The two splits rank it opposite ways for vehicles and alike, against
   it, for the rest: left off. (A sixth input tried and not kept, the agent's heading to the ego's,
   cos 2Δψ, so that crossing traffic could read the other phase, made seed 1 worse on both splits:
-  vehicles / pedestrians 2.713 / 0.534 m on validation, 3.244 / 0.513 m held-out.)
+  vehicles / pedestrians 2.713 / 0.534 m on validation, 3.244 / 0.513 m held-out.) For vehicles only
+  (``traffic_light_input: vehicles``, pedestrians read "unknown", 2026-12-23; ``results/probes/
+  ours_ic_sg_traffic_light_input_vehicles_seed*``), seeds 1-3 against the ``table2_3`` seeds: held-out
+  vehicles N = 1 3.116 / 3.065 / 3.131 m against 3.150 / 3.306 / 3.183 m (−3.4 %), pedestrians 0.479 /
+  0.473 / 0.487 against 0.467 / 0.490 / 0.475 m (+0.5 %), N = 20 vehicles / pedestrians +1.4 / +0.6 %;
+  validation vehicles 2.834 / 2.637 / 2.963 m against 2.517 / 2.546 / 2.572 m (+10.5 %; lane changes
+  4.06 / 4.20 / 4.85 against 2.31 / 2.45 / 2.72 m). The same split of the verdict as for every agent:
+  left off.
 * A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
   pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
 * Other single goals (test-time, the k = 5 main job's checkpoint, vehicles / pedestrians against the
