@@ -209,6 +209,21 @@ def test_heldout_stage_scores_another_simulation_of_the_run_benchmark(finished_r
     assert "embedded benchmark (data=synth)" in capsys.readouterr().err
 
 
+def test_load_split_gives_the_diagnosis_tools_a_stage_s_windows(finished_run: Path) -> None:
+    from loki_exp.evaluate import load_split
+    from loki_exp.results.by_action import main as by_action_main
+
+    run, samples = load_split(finished_run, "last", "test")
+    assert not run.system.training
+    assert len(samples) == len(run.datamodule.samples["test"]) > 0
+    assert sum(int(s.is_target.sum()) for s in samples) == 24  # the run's own test/N1/count/all
+    with pytest.raises(ValueError, match="stage 'dev'; expected one of"):
+        load_split(finished_run, "last", "dev")
+    with pytest.raises(ValueError, match=r"embedded benchmark \(data=synth\)"):
+        load_split(finished_run, "last", "heldout")
+    assert by_action_main([str(finished_run), "--stage", "heldout"]) == 2  # the tools' --stage heldout
+
+
 def test_evaluate_of_a_folder_that_is_no_run_fails_clearly(tmp_path: Path, capsys) -> None:
     assert evaluate_main([str(tmp_path)]) == 2
     assert "is not the output folder of a loki_exp run" in capsys.readouterr().err

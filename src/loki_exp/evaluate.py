@@ -51,6 +51,7 @@ from rich.console import Console
 
 from loki_exp import runtime
 from loki_exp.callbacks import summary_table
+from loki_exp.data.batch import SceneSample
 from loki_exp.cli import run_command
 from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint
 from loki_exp.run_record import metrics_record, update_metrics_file, write_run_record
@@ -126,9 +127,10 @@ def find_checkpoint(run_dir: Path, which: str) -> Path:
     return path
 
 
-def load_trained(run_dir: Path, which: str) -> Run:
-    """The run rebuilt from its own config with the checkpoint's weights, in eval mode."""
+def load_trained(run_dir: Path, which: str, overrides: Sequence[str] = ()) -> Run:
+    """The run rebuilt from its own config (with ``overrides``) with the checkpoint's weights, in eval mode."""
     cfg = load_run_config(run_dir)
+    cfg = apply_overrides(cfg, overrides) if overrides else cfg
     checkpoint = find_checkpoint(run_dir, which)
     L.seed_everything(int(cfg.seed), workers=True)
     run = build_run(cfg, with_loggers=False)
@@ -144,6 +146,19 @@ STAGES = ("test", "val", "heldout")
 _MISSING = object()
 #: A held-out simulation's split: 90 % of its scenarios are scored, the rest left unused.
 HELDOUT_FRACTIONS = {"test_fraction": 0.9, "val_fraction": 0.05}
+
+
+def load_split(run_dir: Path, which: str, stage: str, heldout_seed: int = 1) -> tuple[Run, list[SceneSample]]:
+    """The trained run (:func:`load_trained`) and the windows of ``stage``, for the tools that score a
+    checkpoint outside Lightning's loops: ``train`` / ``val`` / ``test`` as the run split them,
+    ``heldout`` the test split of simulation ``heldout_seed`` (:func:`heldout_overrides`)."""
+    if stage not in (*STAGES, "train"):
+        raise ValueError(f"stage {stage!r}; expected one of {(*STAGES, 'train')}")
+    overrides = heldout_overrides(load_run_config(run_dir), heldout_seed) if stage == "heldout" else []
+    run = load_trained(run_dir, which, overrides)
+    split = "test" if stage == "heldout" else stage
+    run.datamodule.setup(split)
+    return run, run.datamodule.samples[split]
 
 
 def heldout_overrides(cfg: DictConfig, seed: int) -> list[str]:

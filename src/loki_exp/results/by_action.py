@@ -23,7 +23,7 @@ import torch
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
-from loki_exp.evaluate import load_trained
+from loki_exp.evaluate import load_split
 from loki_exp.metrics import sample_errors, scored_agents, scored_class_mask, scored_intention_frames
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
@@ -142,11 +142,11 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def by_action(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1,
-              k_pedestrian: int = 5, num_samples: int = 20) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
-    run = load_trained(run_dir, which)
-    run.datamodule.setup(stage)
-    rows = agent_rows(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), run.datamodule.samples[stage],
+              k_pedestrian: int = 5, num_samples: int = 20, heldout_seed: int = 1) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`)
+    against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
+    run, samples = load_split(run_dir, which, stage, heldout_seed)
+    rows = agent_rows(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), samples,
                       run.datamodule.collate, run.datamodule.eval_batch_size, num_samples)
     return summarise(rows)
 
@@ -159,7 +159,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = add_out(parser).parse_args(argv)
 
     def report() -> None:
-        table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian, args.samples)
+        table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian, args.samples,
+                          args.heldout_seed)
         print_table(table, args.out)
 
     return run_command(report)

@@ -33,7 +33,7 @@ from torch import Tensor
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, SceneSample
-from loki_exp.evaluate import load_trained
+from loki_exp.evaluate import load_split
 from loki_exp.metrics import sample_errors, scored_agents
 from loki_exp.models.loki import LokiModel
 from loki_exp.results.by_action import TYPES, correct_intention_frames
@@ -104,15 +104,15 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
 
 
 def goal_bounds(run_dir: Path, stage: str = "val", which: str = "best", draws: int = 200,
-                batch_size: int = 8) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` (seeded with the run's seed)."""
-    run = load_trained(run_dir, which)
+                batch_size: int = 8, heldout_seed: int = 1) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`;
+    seeded with the run's seed)."""
+    run, samples = load_split(run_dir, which, stage, heldout_seed)
     model = run.system.model
     if not isinstance(model, LokiModel):
         raise ValueError(f"{run_dir}: goal_bounds decodes a LOKI model's goals; this run trained {type(model).__name__}")
-    run.datamodule.setup(stage)
     num_samples = max(run.system.num_samples)
-    return goal_rows(model, run.datamodule.samples[stage], run.datamodule.collate, batch_size, draws, num_samples)
+    return goal_rows(model, samples, run.datamodule.collate, batch_size, draws, num_samples)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -122,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, default=8, help="windows per batch (M graph copies each)")
     args = add_out(parser).parse_args(argv)
     return run_command(lambda: print_table(goal_bounds(args.run_dir, args.stage, args.ckpt, args.draws,
-                                                       args.batch_size), args.out))
+                                                       args.batch_size, args.heldout_seed), args.out))
 
 
 if __name__ == "__main__":

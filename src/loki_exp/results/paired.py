@@ -30,7 +30,7 @@ import torch
 
 from loki_exp.cli import add_out, print_table, run_command, run_parser
 from loki_exp.data.batch import SceneBatch, SceneSample
-from loki_exp.evaluate import load_trained
+from loki_exp.evaluate import load_split
 from loki_exp.metrics import GROUPS, category_masks, sample_errors, scored_agents
 from loki_exp.models.base import ForecastModel
 from loki_exp.models.cv import ConstantVelocity
@@ -94,17 +94,16 @@ def check_same_windows(samples: Sequence[SceneSample], other: Sequence[SceneSamp
 
 def paired_ratios(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1, k_pedestrian: int = 5,
                   resamples: int = 2000, level: float = 0.95, num_samples: int = 1,
-                  against: Path | None = None) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` against ``ConstantVelocity(k_vehicle,
-    k_pedestrian)``, or against the checkpoint of the run ``against`` at the same N."""
-    run = load_trained(run_dir, which)  # seeds every RNG with the run's seed (again by ``against``'s)
-    run.datamodule.setup(stage)
-    samples = run.datamodule.samples[stage]
+                  against: Path | None = None, heldout_seed: int = 1) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`)
+    against ``ConstantVelocity(k_vehicle, k_pedestrian)``, or against the checkpoint of the run
+    ``against`` at the same N."""
+    # load_split seeds every RNG with the run's seed (again with ``against``'s)
+    run, samples = load_split(run_dir, which, stage, heldout_seed)
     reference, reference_samples = ConstantVelocity(k_vehicle, k_pedestrian), 1
     if against is not None:
-        other = load_trained(against, which)
-        other.datamodule.setup(stage)
-        check_same_windows(samples, other.datamodule.samples[stage], str(run_dir), str(against))
+        other, other_samples = load_split(against, which, stage, heldout_seed)
+        check_same_windows(samples, other_samples, str(run_dir), str(against))
         reference, reference_samples = other.system.model, num_samples
     sums = scenario_sums(run.system.model, reference, samples, run.datamodule.collate, run.datamodule.eval_batch_size,
                          num_samples, reference_samples)
@@ -124,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def report() -> None:
         table = paired_ratios(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian,
-                              args.resamples, args.level, args.samples, args.against)
+                              args.resamples, args.level, args.samples, args.against, args.heldout_seed)
         print_table(table, args.out)
 
     return run_command(report)

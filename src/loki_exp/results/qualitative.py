@@ -29,7 +29,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from loki_exp.cli import run_command  # noqa: E402
 from loki_exp.data import schema  # noqa: E402
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample  # noqa: E402
-from loki_exp.evaluate import load_trained  # noqa: E402
+from loki_exp.evaluate import load_split  # noqa: E402
 from loki_exp.viz import plot_scene  # noqa: E402
 
 TURN, LANE_CHANGE = schema.CATEGORIES.index("turn"), schema.CATEGORIES.index("lane_change")
@@ -95,9 +95,7 @@ def qualitative_figure(run_dir: Path, out: Path, scenes: int = 3, num_samples: i
                        stage: str = "test", indices: Sequence[int] | None = None, radius: float = 30.0) -> Path:
     """The figure for ``scenes`` windows of ``stage`` (or the windows ``indices``), each panel
     ``radius`` metres around its focus agent; returns ``out``."""
-    run = load_trained(run_dir, which)
-    run.datamodule.setup(stage)
-    samples = run.datamodule.samples[stage]
+    run, samples = load_split(run_dir, which, stage)
     chosen = list(indices) if indices else pick_scenes(samples, scenes)
     batch: SceneBatch = run.datamodule.collate([samples[i] for i in chosen])
     model = run.system.model
@@ -135,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--index", type=int, nargs="*", default=None, help="these windows of the split instead")
     parser.add_argument("--samples", type=int, default=20, help="N sampled futures (default 20)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
-    parser.add_argument("--stage", default="test", choices=("test", "val"))
+    parser.add_argument("--stage", default="test", choices=("test", "val", "heldout"))
     parser.add_argument("--radius", type=float, default=30.0, help="half-width (m) of each panel around its focus agent")
     args = parser.parse_args(argv)
     return run_command(lambda: print(qualitative_figure(
