@@ -221,7 +221,14 @@ intentions by 3-7 points. No switch moved every figure the same way by more than
   future), but the sampled goals did not: N = 1 2.622 / 0.477 m, N = 20 1.408 / 0.288 m,
   intentions 72.9 / 59.3 %. So the goal samples, not the decoder, bound N = 20.
 * ``residual_base: goal`` (the step heads straight for G instead of keeping constant velocity),
-  with ``position_weight`` 0.25: 2.624 / 0.481 m, 1.406 / 0.292 m, 73.4 / 52.4 %.
+  with ``position_weight`` 0.25: 2.624 / 0.481 m, 1.406 / 0.292 m, 73.4 / 52.4 %. For pedestrians
+  only (``pedestrian_residual_base: goal``, at today's defaults, 2026-12-23; why: given the true
+  endpoint the pedestrians' decoder ends far from it, 0.290 m ADE on the training split against 0.159 m
+  for the straight path there, ``goal_bounds``; ``results/probes/ours_ic_sg_pedestrian_residual_base_goal_seed*``),
+  seeds 1 / 2 against the ``table2_3`` seeds, pedestrians N = 1: validation 0.446 / 0.455 m against
+  0.469 / 0.489 m (−6 %), the held-out simulation 0.498 / 0.503 m against 0.467 / 0.490 m (+4.6 %;
+  vehicles +1.3 / +3.8 %, pedestrians' N = 20 −1.7 / −2.1 %). Validation has no waiting or
+  stopped pedestrian, the held-out simulation has (``results/heldout/README.md``): left off.
 * ``mode_distance: euclidean`` (the z = 0 goal is the geometric median, the FDE-optimal point),
   with ``position_weight`` 0.25: intentions 75.4 / 60.3 % (a stopped vehicle's median goal is to
   stay), but N = 1 2.876 / 0.503 m.
