@@ -567,3 +567,14 @@ def test_pedestrians_can_head_for_the_goal_while_vehicles_keep_constant_velocity
     torch.testing.assert_close(world[~pedestrian], cv[~pedestrian], atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="pedestrian_residual_base='straight'"):
         model(pedestrian_residual_base="straight")
+
+    # goal_when_moving: the same for pedestrians at or above the speed, constant velocity below it.
+    speed = net.constant_velocity.velocity(batch).norm(dim=-1)
+    threshold = float(speed[pedestrian].median())
+    moving = constant_velocity_decoder(model(pedestrian_residual_base="goal_when_moving", goal_base_min_speed=threshold))
+    out = moving.decode_goals(batch, context, goal[None], frame, cv_step)
+    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+    walking = pedestrian & (speed >= threshold)
+    assert walking.any() and (pedestrian & ~walking).any()
+    torch.testing.assert_close(world[walking], line[walking], atol=1e-4, rtol=0)
+    torch.testing.assert_close(world[~walking], cv[~walking], atol=1e-4, rtol=0)

@@ -603,6 +603,7 @@ class SceneGraphDecoder(nn.Module):
         pedestrian_persistence_bias: float = 0.0,
         persistence_bias_in_decoder: bool = False,
         pedestrian_residual_base: str | None = None,
+        goal_base_min_speed: float = 0.5,
     ) -> None:
         super().__init__()
         # Persistence prior of each head: logits += W · one-hot(last observed action), W = gain · I at
@@ -618,9 +619,12 @@ class SceneGraphDecoder(nn.Module):
         self.graph_per_step = graph_per_step
         self.goal_in_decoder_input, self.intention_in_state = goal_in_decoder_input, intention_in_state
         pedestrian_residual_base = residual_base if pedestrian_residual_base is None else pedestrian_residual_base
-        for name, base in (("residual_base", residual_base), ("pedestrian_residual_base", pedestrian_residual_base)):
-            if base not in ("cv", "goal"):
-                raise ValueError(f"{name}={base!r}; expected 'cv' or 'goal'")
+        if residual_base not in ("cv", "goal"):
+            raise ValueError(f"residual_base={residual_base!r}; expected 'cv' or 'goal'")
+        if pedestrian_residual_base not in ("cv", "goal", "goal_when_moving"):
+            raise ValueError(f"pedestrian_residual_base={pedestrian_residual_base!r}; expected 'cv', 'goal' or "
+                             "'goal_when_moving'")
+        self.goal_base_min_speed = goal_base_min_speed
         self.residual_velocity = residual_velocity
         self.residual_base, self.pedestrian_residual_base = residual_base, pedestrian_residual_base
         self.agent_radius, self.road_radius = agent_radius, road_radius
@@ -698,12 +702,19 @@ class SceneGraphDecoder(nn.Module):
         return agents.zeros.index_put((agents.vehicle,), vehicle_rows).index_put((agents.pedestrian,), pedestrian_rows)
 
     # ------------------------------------------------------------------------------- rollout
-    def goal_base_rows(self, agent_type: Tensor) -> Tensor | None:
-        """[N, 1] True where a node's residual base heads for its goal, when the two agent types'
-        bases differ; None when they are the same (no per-row choice to make)."""
+    def goal_base_rows(self, agent_type: Tensor, frame: AgentFrame, cv_step: Tensor, dt: float) -> Tensor | None:
+        """[N, 1] True where a node's residual base heads for its goal (``goal_when_moving``: pedestrians
+        whose constant-velocity speed, ``cv_step`` [N, 2] per frame of ``dt`` s, is at least
+        ``goal_base_min_speed`` m/s), when the nodes' bases differ; None when every node has
+        ``residual_base`` (no per-row choice to make)."""
         if self.residual_base == self.pedestrian_residual_base:
             return None
-        return ((agent_type == schema.PEDESTRIAN) == (self.pedestrian_residual_base == "goal"))[:, None]
+        pedestrian = agent_type == schema.PEDESTRIAN
+        if self.pedestrian_residual_base == "goal_when_moving":
+            pedestrian_goal = frame.to_world(cv_step).norm(dim=-1) >= self.goal_base_min_speed * dt
+        else:
+            pedestrian_goal = torch.full_like(pedestrian, self.pedestrian_residual_base == "goal")
+        return torch.where(pedestrian, pedestrian_goal, self.residual_base == "goal")[:, None]
 
     def residual_step(self, heads_for_goal: Tensor | None, cv_step: Tensor, to_goal: Tensor) -> Tensor:
         """The base the trajectory head's output is added to: the constant-velocity step or the step
@@ -739,7 +750,7 @@ class SceneGraphDecoder(nn.Module):
         agents = IntentionRows.of(is_vehicle, last_action, h.dtype)
         road_motion = torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)  # static nodes
         road_nodes = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
-        heads_for_goal = self.goal_base_rows(batch.agent_type.repeat(num_samples))  # [N, 1] bool or None
+        heads_for_goal = self.goal_base_rows(batch.agent_type.repeat(num_samples), frame, cv_step, batch.dt)
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
         vel = cv_step  # the observed velocity before the first step
         velocities, vehicle_logits, pedestrian_logits = [], [], []
@@ -824,6 +835,7 @@ class LokiModel(ForecastModel):
         residual_velocity: bool = True,
         residual_base: str = "cv",
         pedestrian_residual_base: str | None = None,
+        goal_base_min_speed: float = 0.5,
         goal_relative_to_cv: bool = True,
         cv_k_vehicle: int = 1,
         cv_k_pedestrian: int = 5,
@@ -898,7 +910,7 @@ class LokiModel(ForecastModel):
             intention_dropout=intention_dropout, dropout_masks=dropout_masks, agent_radius=agent_radius,
             road_radius=road_radius, vehicle_persistence_bias=vehicle_persistence_bias,
             pedestrian_persistence_bias=pedestrian_persistence_bias, persistence_bias_in_decoder=persistence_bias_in_decoder,
-            pedestrian_residual_base=pedestrian_residual_base,
+            pedestrian_residual_base=pedestrian_residual_base, goal_base_min_speed=goal_base_min_speed,
         )
 
         # Inverse-frequency class weights (fit_data_statistics); uniform over real classes until fitted.
