@@ -229,6 +229,17 @@ intentions by 3-7 points. No switch moved every figure the same way by more than
   0.469 / 0.489 m (−6 %), the held-out simulation 0.498 / 0.503 m against 0.467 / 0.490 m (+4.6 %;
   vehicles +1.3 / +3.8 %, pedestrians' N = 20 −1.7 / −2.1 %). Validation has no waiting or
   stopped pedestrian, the held-out simulation has (``results/heldout/README.md``): left off.
+  Held-out by last observed action (``by_action --stage heldout``): walkers 0.402 m against the main
+  recipe's 0.421 m, pedestrians waiting to cross 0.955 against 0.599 m (13.2 % of them kept within
+  1 m against 60.4 %; truth 75.2 %): the step straight for the goal walks them off. Hence
+  ``goal_when_moving``: the goal base only for pedestrians at ``goal_base_min_speed`` (0.5 m/s) or
+  faster, constant velocity below (``results/probes/ours_ic_sg_pedestrian_residual_base_goal_when_moving_seed*``),
+  seeds 1 / 2, pedestrians N = 1: validation 0.446 / 0.468 m against 0.469 / 0.489 m (−4.6 %), held-out
+  0.462 / 0.465 m against 0.467 / 0.490 m (−3.1 %); vehicles N = 1 validation 2.517 / 2.490 against
+  2.517 / 2.546 m, held-out 3.212 / 3.348 against 3.150 / 3.306 m (+1.7 %); N = 20 pedestrians held-out
+  0.262 / 0.270 against 0.261 / 0.271 m, vehicles 1.366 / 1.317 against 1.335 / 1.299 m. The first
+  pedestrian change both splits agree on, in both seeds; not yet the default (a third seed, then the
+  main job and the sweeps rerun with it).
 * ``mode_distance: euclidean`` (the z = 0 goal is the geometric median, the FDE-optimal point),
   with ``position_weight`` 0.25: intentions 75.4 / 60.3 % (a stopped vehicle's median goal is to
   stay), but N = 1 2.876 / 0.503 m.
