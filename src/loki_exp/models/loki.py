@@ -226,7 +226,7 @@ intentions by 3-7 points. No switch moved every figure the same way by more than
   endpoint the pedestrians' decoder ends far from it, 0.290 m ADE on the training split against 0.159 m
   for the straight path there, ``goal_bounds``; ``results/probes/ours_ic_sg_pedestrian_residual_base_goal_seed*``),
   seeds 1 / 2 against the ``table2_3`` seeds, pedestrians N = 1: validation 0.446 / 0.455 m against
-  0.469 / 0.489 m (−6 %), the held-out simulation 0.498 / 0.503 m against 0.467 / 0.490 m (+4.6 %;
+  0.469 / 0.489 m (−6 %), the held-out simulation 0.498 / 0.503 m against 0.467 / 0.490 m (+4.5 %;
   vehicles +1.3 / +3.8 %, pedestrians' N = 20 −1.7 / −2.1 %). Validation has no waiting or
   stopped pedestrian, the held-out simulation has (``results/heldout/README.md``): left off.
   Held-out by last observed action (``by_action --stage heldout``): walkers 0.402 m against the main
@@ -236,7 +236,7 @@ intentions by 3-7 points. No switch moved every figure the same way by more than
   faster, constant velocity below (``results/probes/ours_ic_sg_pedestrian_residual_base_goal_when_moving_seed*``),
   seeds 1 / 2, pedestrians N = 1: validation 0.446 / 0.468 m against 0.469 / 0.489 m (−4.6 %), held-out
   0.462 / 0.465 m against 0.467 / 0.490 m (−3.1 %); vehicles N = 1 validation 2.517 / 2.490 against
-  2.517 / 2.546 m, held-out 3.212 / 3.348 against 3.150 / 3.306 m (+1.7 %); N = 20 pedestrians held-out
+  2.517 / 2.546 m, held-out 3.212 / 3.348 against 3.150 / 3.306 m (+1.6 %); N = 20 pedestrians held-out
   0.262 / 0.270 against 0.261 / 0.271 m, vehicles 1.366 / 1.317 against 1.335 / 1.299 m. The first
   pedestrian change both splits agree on, in both seeds; not yet the default (a third seed, then the
   main job and the sweeps rerun with it).
