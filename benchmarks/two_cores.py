@@ -40,6 +40,7 @@ import os
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -115,8 +116,6 @@ def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, ba
 def threaded_halves_step(bench, halves) -> None:
     """One training step as two Python threads, each the loss (halved) and backward of one of the
     two ``halves`` (batches) on the shared model, then Adam: the gradient is the mean of the halves'."""
-    import threading
-
     bench.model.train()
     bench.optimizer.zero_grad()
     backward = lambda batch: (bench.model.loss(batch)["total"] / 2).backward()

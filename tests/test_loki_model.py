@@ -532,18 +532,32 @@ def test_beats_constant_velocity_on_held_out_scenes_after_a_short_training():
     assert ade(predict(net, held_out), held_out) < 0.8 * reference
 
 
+def decoded_from_true_goal(net: LokiModel, batch: SceneBatch) -> torch.Tensor:
+    """[A, T, 2] world metres: ``net``'s decode of each agent's ground-truth goal."""
+    frame, cv_step = net.frames(batch)
+    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
+    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
+    return batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+
+
+def straight_line_to_endpoint(batch: SceneBatch) -> torch.Tensor:
+    """[A, T, 2]: from the last observed position to the true endpoint in equal steps, by hand."""
+    fraction = torch.arange(1, batch.t_fut + 1, dtype=torch.float32) / batch.t_fut
+    return batch.last_obs_pos[:, None] + (batch.fut_pos[:, -1] - batch.last_obs_pos)[:, None] * fraction[None, :, None]
+
+
+def model_constant_velocity(net: LokiModel, batch: SceneBatch) -> torch.Tensor:
+    """[A, T, 2]: constant velocity at ``net``'s own averaged velocities (its cv_k_* bases)."""
+    steps = torch.arange(1, batch.t_fut + 1, dtype=torch.float32)
+    return batch.last_obs_pos[:, None] + net.constant_velocity.velocity(batch)[:, None] * batch.dt * steps[None, :, None]
+
+
 def test_goal_residual_base_heads_straight_for_the_goal_when_the_head_adds_nothing():
     """residual_base=goal: with a zero trajectory head, decoding the ground-truth goal walks the
     straight line to the true endpoint in equal steps (positions checked against the line by hand)."""
     batch = make_batch(seed=6)
     net = constant_velocity_decoder(model(residual_base="goal"))
-    frame, cv_step = net.frames(batch)
-    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
-    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
-    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
-    fraction = torch.arange(1, batch.t_fut + 1, dtype=torch.float32) / batch.t_fut
-    line = batch.last_obs_pos[:, None] + (batch.fut_pos[:, -1] - batch.last_obs_pos)[:, None] * fraction[None, :, None]
-    torch.testing.assert_close(world, line, atol=1e-4, rtol=0)
+    torch.testing.assert_close(decoded_from_true_goal(net, batch), straight_line_to_endpoint(batch), atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="residual_base"):
         model(residual_base="straight")
 
@@ -555,14 +569,7 @@ def test_pedestrians_can_head_for_the_goal_while_vehicles_keep_constant_velocity
     pedestrian = batch.agent_type == schema.PEDESTRIAN
     assert pedestrian.any() and (~pedestrian).any()
     net = constant_velocity_decoder(model(pedestrian_residual_base="goal"))
-    frame, cv_step = net.frames(batch)
-    context, goal = net.encode_observation(batch, frame), net.ground_truth_goal(batch, frame, cv_step)
-    out = net.decode_goals(batch, context, goal[None], frame, cv_step)
-    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
-    fraction = torch.arange(1, batch.t_fut + 1, dtype=torch.float32) / batch.t_fut
-    line = batch.last_obs_pos[:, None] + (batch.fut_pos[:, -1] - batch.last_obs_pos)[:, None] * fraction[None, :, None]
-    steps = torch.arange(1, batch.t_fut + 1, dtype=torch.float32)
-    cv = batch.last_obs_pos[:, None] + net.constant_velocity.velocity(batch)[:, None] * batch.dt * steps[None, :, None]
+    world, line, cv = decoded_from_true_goal(net, batch), straight_line_to_endpoint(batch), model_constant_velocity(net, batch)
     torch.testing.assert_close(world[pedestrian], line[pedestrian], atol=1e-4, rtol=0)
     torch.testing.assert_close(world[~pedestrian], cv[~pedestrian], atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="pedestrian_residual_base='straight'"):
@@ -572,8 +579,7 @@ def test_pedestrians_can_head_for_the_goal_while_vehicles_keep_constant_velocity
     speed = net.constant_velocity.velocity(batch).norm(dim=-1)
     threshold = float(speed[pedestrian].median())
     moving = constant_velocity_decoder(model(pedestrian_residual_base="goal_when_moving", goal_base_min_speed=threshold))
-    out = moving.decode_goals(batch, context, goal[None], frame, cv_step)
-    world = batch.last_obs_pos[:, None] + frame.to_world(out.velocity.cumsum(dim=1))
+    world = decoded_from_true_goal(moving, batch)
     walking = pedestrian & (speed >= threshold)
     assert walking.any() and (pedestrian & ~walking).any()
     torch.testing.assert_close(world[walking], line[walking], atol=1e-4, rtol=0)

@@ -713,14 +713,15 @@ class SceneGraphDecoder(nn.Module):
         return agents.zeros.index_put((agents.vehicle,), vehicle_rows).index_put((agents.pedestrian,), pedestrian_rows)
 
     # ------------------------------------------------------------------------------- rollout
-    def goal_base_rows(self, agent_type: Tensor, frame: AgentFrame, cv_step: Tensor, dt: float) -> Tensor | None:
-        """[N, 1] True where a node's residual base heads for its goal (``goal_when_moving``: pedestrians
-        whose constant-velocity speed, ``cv_step`` [N, 2] per frame of ``dt`` s, is at least
-        ``goal_base_min_speed`` m/s), when the nodes' bases differ; None when every node has
-        ``residual_base`` (no per-row choice to make)."""
+    def goal_base_rows(self, agent_type: Tensor, num_samples: int, frame: AgentFrame, cv_step: Tensor,
+                       dt: float) -> Tensor | None:
+        """[N, 1] True where a node (agent ``agent_type`` [A], K = ``num_samples`` copies) has a residual
+        base that heads for its goal (``goal_when_moving``: pedestrians whose constant-velocity speed,
+        ``cv_step`` [N, 2] per frame of ``dt`` s, is at least ``goal_base_min_speed`` m/s), when the
+        nodes' bases differ; None when every node has ``residual_base`` (no per-row choice to make)."""
         if self.residual_base == self.pedestrian_residual_base:
             return None
-        pedestrian = agent_type == schema.PEDESTRIAN
+        pedestrian = agent_type.repeat(num_samples) == schema.PEDESTRIAN
         if self.pedestrian_residual_base == "goal_when_moving":
             pedestrian_goal = frame.to_world(cv_step).norm(dim=-1) >= self.goal_base_min_speed * dt
         else:
@@ -761,7 +762,7 @@ class SceneGraphDecoder(nn.Module):
         agents = IntentionRows.of(is_vehicle, last_action, h.dtype)
         road_motion = torch.cat([batch.road_pos, torch.zeros_like(batch.road_pos)], dim=-1)  # static nodes
         road_nodes = self.road_node_embedding.expand(batch.road_pos.shape[0], -1)
-        heads_for_goal = self.goal_base_rows(batch.agent_type.repeat(num_samples), frame, cv_step, batch.dt)
+        heads_for_goal = self.goal_base_rows(batch.agent_type, num_samples, frame, cv_step, batch.dt)
         pos = torch.zeros_like(goal)  # agent frame, relative to the last observed position
         vel = cv_step  # the observed velocity before the first step
         velocities, vehicle_logits, pedestrian_logits = [], [], []
