@@ -35,7 +35,7 @@ agent_frame: true  # inputs, goals and velocities in each agent's frame (x along
 frame_min_speed: 1.0  # m/s: slower agents take their box heading instead of their motion
 residual_velocity: true  # the trajectory head predicts a correction to the constant-velocity step
 residual_base: cv  # that step: cv (constant velocity) | goal ((G - p) / steps left: straight for the goal)
-pedestrian_residual_base: null  # the pedestrians' own base (null: residual_base) | goal_when_moving (goal at >= goal_base_min_speed, else cv)
+pedestrian_residual_base: goal_when_moving  # the pedestrians' own base: goal at >= goal_base_min_speed, else cv (null: residual_base; chosen on validation and the held-out simulation over cv and goal, four seeds, models.loki docstring)
 goal_base_min_speed: 0.5  # m/s, constant-velocity speed from which goal_when_moving heads for the goal
 goal_relative_to_cv: true  # the CVAE models the endpoint minus the constant-velocity endpoint
 cv_k_vehicle: 3  # constant-velocity base inside the model: velocities averaged (vehicles: 3 chosen on validation over 1, two seeds)

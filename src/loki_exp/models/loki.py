@@ -61,6 +61,26 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   ``table2_3`` seeds 1 / 2: 2.517 / 2.546 m and 0.998 / 1.031 m (0.4 and 1.7 % at N = 1), with the
   pedestrians' intention balanced accuracy 71.0 / 73.2 % against 73.8 / 77.7 %. Within the seed
   spread, so k stays 3.
+* **Pedestrians' base** (``pedestrian_residual_base: goal_when_moving``, ``goal_base_min_speed``
+  0.5 m/s; paper: none): a pedestrian whose constant-velocity speed is 0.5 m/s or more steps as a
+  residual on (G − p) / steps left, straight for its goal; slower ones, and every vehicle, keep the
+  constant-velocity step. Why: given the true endpoint the pedestrians' decoder on the cv base ended
+  far from it (0.290 m ADE on the training split against 0.159 m for the straight path there,
+  ``python -m loki_exp.results.goal_bounds RUN --stage train``), and on it walkers overshoot (held-out,
+  ``by_action --stage heldout``: the seed-42 run ends them 5.74 m ahead, the truth 5.56 m; this
+  base's seed-1 run 5.55 m). The goal base for every pedestrian (``goal``, below) walked those
+  waiting to cross off the kerb. The main job's recipe, one thread, seeds 1 / 2 / 3 / 42 against the same seeds on the cv base (the
+  ``table2_3`` runs and ``outputs/base_s42_t1``; ``results/probes/ours_ic_sg_pedestrian_residual_base_goal_when_moving_seed*``,
+  ``results/heldout/probes/``), N = 1 ADE, change of the four seeds' mean: pedestrians −3.5 %
+  on validation (0.446 / 0.468 / 0.456 / 0.450 against 0.469 / 0.489 / 0.469 / 0.457 m) and
+  −3.7 % on the held-out simulation (0.462 / 0.465 / 0.459 / 0.454 against 0.467 / 0.490 / 0.475 /
+  0.479 m), every seed better on both; vehicles 0.0 % on validation and +2.1 % held-out (3.212 /
+  3.348 / 3.248 / 3.269 against 3.150 / 3.306 / 3.183 / 3.169 m, every seed worse); N = 20
+  vehicles −5.6 % on validation and +2.2 % held-out, pedestrians +1.6 % and −1.0 %; intentions
+  within 1 point. Held-out, seed 1, by last observed action (``by_action --stage heldout``):
+  walkers 0.401 m (0.90 x the reference; the cv base's seed-42 run 0.95 x), stopped 0.89 x
+  (0.995 x), waiting to cross 1.14 x (1.07 x). The default since 2026-12-23: both splits agree on the pedestrians in
+  every seed, the vehicles' cost is on one split and smaller.
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper:
   none): c_i reads the last observed frame's scene graph once, c' = c + TransformerConv(c, e).
   Why: a pedestrian's constant-velocity endpoint error is 0.5 m or less for 66 % of validation
@@ -231,15 +251,8 @@ intentions by 3-7 points. No switch moved every figure the same way by more than
   stopped pedestrian, the held-out simulation has (``results/heldout/README.md``): left off.
   Held-out by last observed action (``by_action --stage heldout``): walkers 0.402 m against the main
   recipe's 0.421 m, pedestrians waiting to cross 0.955 against 0.599 m (13.2 % of them kept within
-  1 m against 60.4 %; truth 75.2 %): the step straight for the goal walks them off. Hence
-  ``goal_when_moving``: the goal base only for pedestrians at ``goal_base_min_speed`` (0.5 m/s) or
-  faster, constant velocity below (``results/probes/ours_ic_sg_pedestrian_residual_base_goal_when_moving_seed*``),
-  seeds 1 / 2, pedestrians N = 1: validation 0.446 / 0.468 m against 0.469 / 0.489 m (−4.6 %), held-out
-  0.462 / 0.465 m against 0.467 / 0.490 m (−3.1 %); vehicles N = 1 validation 2.517 / 2.490 against
-  2.517 / 2.546 m, held-out 3.212 / 3.348 against 3.150 / 3.306 m (+1.6 %); N = 20 pedestrians held-out
-  0.262 / 0.270 against 0.261 / 0.271 m, vehicles 1.366 / 1.317 against 1.335 / 1.299 m. The first
-  pedestrian change both splits agree on, in both seeds; not yet the default (a third seed, then the
-  main job and the sweeps rerun with it).
+  1 m against 60.4 %; truth 75.2 %): the step straight for the goal walks them off. Hence the
+  default ``goal_when_moving`` (above, "Pedestrians' base").
 * ``mode_distance: euclidean`` (the z = 0 goal is the geometric median, the FDE-optimal point),
   with ``position_weight`` 0.25: intentions 75.4 / 60.3 % (a stopped vehicle's median goal is to
   stay), but N = 1 2.876 / 0.503 m.
