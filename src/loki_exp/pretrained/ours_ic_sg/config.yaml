@@ -62,6 +62,8 @@ model:
   frame_min_speed: 1.0
   residual_velocity: true
   residual_base: cv
+  pedestrian_residual_base: goal_when_moving
+  goal_base_min_speed: 0.5
   goal_relative_to_cv: true
   cv_k_vehicle: 3
   cv_k_pedestrian: 8
@@ -79,6 +81,7 @@ model:
   agent_radius: 20.0
   road_radius: 35.0
   scene_context: none
+  traffic_light_input: false
 windows:
   obs_len: 15
   pred_len: 25
