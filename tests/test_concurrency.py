@@ -141,12 +141,12 @@ def _generate_cli(out: Path, log: Path, index: int) -> None:
     """``generate`` into one --out folder from two processes: one writes, the other finds it full."""
     import loki_exp.data.sumo.generate as gen
 
-    def fake_network(preset_name: str, seed: int, network: int, folder: str):
+    def fake_network(preset_name: str, seed: int, network: int, folder: str, traffic_seed=None, spec=None):
         with log.open("a") as handle:
             handle.write(f"network {os.getpid()}\n")
         (Path(folder) / f"scenario_{network:03d}").mkdir()
         time.sleep(0.3)
-        return gen.NetworkReport(network, "fake", 1, 1, {}, 0.0)
+        return gen.NetworkReport(network, "fake", 1, 1, {}, 0.0, {})
 
     gen.generate_network = fake_network
     try:

@@ -209,6 +209,27 @@ def test_heldout_stage_scores_another_simulation_of_the_run_benchmark(finished_r
     assert "embedded benchmark (data=synth)" in capsys.readouterr().err
 
 
+def test_heldout_traffic_stage_draws_new_traffic_on_the_run_networks(finished_run: Path, capsys) -> None:
+    from loki_exp.evaluate import apply_overrides, heldout_overrides
+
+    cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0, its own traffic
+    overrides = heldout_overrides(cfg, 2, "heldout_traffic")
+    assert overrides == ["data.source.traffic_seed=2", "data.windows.test_fraction=0.9",
+                         "data.windows.val_fraction=0.05", "data.source.extra_train_seeds=[]"]
+    source = apply_overrides(cfg, overrides).data.source
+    assert (source.seed, source.traffic_seed) == (0, 2)  # the run's networks, traffic draw 2
+    # a run made before the key existed gets it added; one trained on that very draw is refused
+    older = OmegaConf.create(OmegaConf.to_container(cfg))
+    del older.data.source["traffic_seed"]
+    assert heldout_overrides(older, 2, "heldout_traffic")[0] == "+data.source.traffic_seed=2"
+    with pytest.raises(ValueError, match="trained on traffic draw 3"):
+        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.traffic_seed=3"), 3, "heldout_traffic")
+    with pytest.raises(ValueError, match="stage 'train'"):
+        heldout_overrides(cfg, 1, "train")
+    assert evaluate_main([str(finished_run), "--stage", "heldout_traffic"]) == 2
+    assert "--stage heldout_traffic scores another simulation of the embedded benchmark" in capsys.readouterr().err
+
+
 def test_load_split_gives_the_diagnosis_tools_a_stage_s_windows(finished_run: Path) -> None:
     from loki_exp.evaluate import load_split
     from loki_exp.results.by_action import main as by_action_main

@@ -13,7 +13,8 @@ import pytest
 from loki_exp.data import schema
 from loki_exp.data.loki import load_scenes
 from loki_exp.data.sumo.__main__ import main
-from loki_exp.data.sumo.generate import PreparedNetwork, derived_seed, generate, prepare_network
+from loki_exp.data.sumo.generate import MANIFEST, PreparedNetwork, derived_seed, generate, prepare_network
+from loki_exp.data.sumo.networks import NetworkSpec
 from loki_exp.data.sumo.presets import get_preset
 from loki_exp.data.sumo.scenario import write_scenario
 from loki_exp.data.sumo.simulate import STOP_PARKED
@@ -159,6 +160,24 @@ def test_parallel_generation_writes_the_same_bytes_and_seeds_differ(tmp_path: Pa
         assert (tmp_path / "jobs2" / rel).read_bytes() == (tiny / rel).read_bytes(), rel
     generate("tiny", tmp_path / "seed1", seed=1)
     assert (tmp_path / "seed1/scenario_000/odom_0000.txt").read_bytes() != (tiny / "scenario_000/odom_0000.txt").read_bytes()
+
+
+def test_a_traffic_draw_keeps_the_network_and_draws_its_traffic_anew(tiny: Path, network0: PreparedNetwork) -> None:
+    # the manifest records the spec each network was built from: a traffic draw rebuilds it from there
+    recorded = json.loads((tiny / MANIFEST).read_text())["networks"][0]["spec"]
+    assert NetworkSpec(**recorded) == network0.spec
+    redrawn = prepare_network("tiny", 0, 0, traffic_seed=1, spec=NetworkSpec(**recorded))
+    net, base = redrawn.recording.net, network0.recording.net
+    assert redrawn.spec == network0.spec and net.edge_to == base.edge_to and net.tls_links == base.tls_links
+    assert all(np.array_equal(net.lane_shape[lane], base.lane_shape[lane]) for lane in base.lane_shape)
+    # ... with other traffic on it: other agents' tracks and other scenario windows
+    columns = ["step", "id", "x", "y"]
+    assert not redrawn.recording.agents[columns].equals(network0.recording.agents[columns])
+    assert [(w.ego, w.first) for w in redrawn.windows] != [(w.ego, w.first) for w in network0.windows]
+    with pytest.raises(ValueError, match="needs both traffic_seed and the network's spec"):
+        prepare_network("tiny", 0, 0, traffic_seed=1)
+    with pytest.raises(ValueError, match="needs the specs of its 2 networks; got None"):
+        generate("tiny", tiny.parent / "unused", seed=0, traffic_seed=1)
 
 
 def test_vehicles_stopped_at_a_red_light_are_labelled_stopped(network0: PreparedNetwork) -> None:

@@ -41,6 +41,29 @@ def test_generates_once_then_reuses(tmp_path: Path, counting_generate: list) -> 
     assert [p.name for p in (tmp_path / "synth").iterdir()] == ["tiny-seed3"]  # no temp folder left
 
 
+def test_a_traffic_draw_is_generated_on_the_networks_of_its_seed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The draw's folder is its own; the networks come from seed's manifest, which is generated first."""
+    calls: list[tuple] = []
+
+    def fake(preset: str, out: Path, seed: int, jobs: int = 1, traffic_seed=None, networks=None) -> list:
+        calls.append((preset, seed, traffic_seed, networks))
+        out.mkdir(parents=True)
+        (out / "scenario_000").mkdir()
+        specs = [{"kind": "grid", "seed": 10 + seed}, {"kind": "spider", "seed": 20 + seed}]
+        (out / MANIFEST).write_text(json.dumps({"preset": preset, "seed": seed, "networks": [
+            {"index": i, "spec": spec} for i, spec in enumerate(specs)]}))
+        return []
+
+    monkeypatch.setattr(source, "generate", fake)
+    folder = ensure_generated("tiny", 3, tmp_path, traffic_seed=2)
+    assert folder == tmp_path / "synth" / "tiny-seed3-traffic2"
+    seed3 = [{"kind": "grid", "seed": 13}, {"kind": "spider", "seed": 23}]
+    assert calls == [("tiny", 3, None, None), ("tiny", 3, 2, seed3)]
+    assert ensure_generated("tiny", 3, tmp_path, traffic_seed=2) == folder and len(calls) == 2  # cached
+    assert SynthSource("tiny", 3, tmp_path, WINDOWS, traffic_seed=2).root == folder
+    assert sorted(p.name for p in (tmp_path / "synth").iterdir()) == ["tiny-seed3", "tiny-seed3-traffic2"]
+
+
 def test_half_written_or_stale_folders_are_regenerated(tmp_path: Path, counting_generate: list) -> None:
     final = tmp_path / "synth" / "tiny-seed0"
     (final / "scenario_000").mkdir(parents=True)  # an interrupted copy without a manifest

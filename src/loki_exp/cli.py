@@ -34,9 +34,11 @@ def run_parser(prog: str, doc: str, run_help: str = "a trained run's folder (wit
     the tool adds its own, then :func:`add_out`."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help=run_help)
-    parser.add_argument("--stage", choices=("test", "val", "train", "heldout"), default=default_stage,
-                        help=stage_help or "split to score (heldout: a fresh simulation of the embedded benchmark)")
-    parser.add_argument("--heldout-seed", type=int, default=1, help="simulation seed of --stage heldout (default 1)")
+    parser.add_argument("--stage", choices=("test", "val", "train", "heldout", "heldout_traffic"), default=default_stage,
+                        help=stage_help or "split to score (heldout: a fresh simulation of the embedded benchmark; "
+                                           "heldout_traffic: fresh traffic on the run's own networks)")
+    parser.add_argument("--heldout-seed", type=int, default=1,
+                        help="simulation (heldout) or traffic-draw (heldout_traffic) seed (default 1)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
     return parser
 

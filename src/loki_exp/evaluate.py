@@ -23,6 +23,14 @@ pedestrian); a held-out simulation is 58 scenarios that no setting was chosen on
 the same split: ``python -m loki_exp +experiment=cv data.source.seed=1 data.windows.test_fraction=0.9
 data.windows.val_fraction=0.05`` (the overrides of :func:`heldout_overrides`).
 
+``--stage heldout_traffic`` does the same on a traffic draw of the run's own simulation
+(``data.source.traffic_seed``, ``--heldout-seed`` its seed): the networks the run trained on, with
+traffic, egos and scenarios drawn anew. That is what the test split is to the training split (they
+share the preset's networks), with 58 scenarios instead of 13, so it is the held-out split to read
+before a test figure; ``--stage heldout`` asks how a setting carries over to roads never seen. The
+reference: ``python -m loki_exp +experiment=cv data.source.traffic_seed=1
+data.windows.test_fraction=0.9 data.windows.val_fraction=0.05``.
+
 ``--record`` is for a test-time setting adopted after a run finished (a new default that changes no
 weight, such as the vehicles' persistence bias): the run's metrics.json is rewritten as the run would
 have written it with the setting (validation from the last checkpoint, as the fit's last validation;
@@ -142,7 +150,9 @@ def load_trained(run_dir: Path, which: str, overrides: Sequence[str] = ()) -> Ru
     return run
 
 
-STAGES = ("test", "val", "heldout")
+STAGES = ("test", "val", "heldout", "heldout_traffic")
+#: Stages scored on another simulation than the run's: the test split of it, under these overrides.
+HELDOUT_STAGES = ("heldout", "heldout_traffic")
 _MISSING = object()
 #: A held-out simulation's split: 90 % of its scenarios are scored, the rest left unused.
 HELDOUT_FRACTIONS = {"test_fraction": 0.9, "val_fraction": 0.05}
@@ -151,28 +161,39 @@ HELDOUT_FRACTIONS = {"test_fraction": 0.9, "val_fraction": 0.05}
 def load_split(run_dir: Path, which: str, stage: str, heldout_seed: int = 1) -> tuple[Run, list[SceneSample]]:
     """The trained run (:func:`load_trained`) and the windows of ``stage``, for the tools that score a
     checkpoint outside Lightning's loops: ``train`` / ``val`` / ``test`` as the run split them,
-    ``heldout`` the test split of simulation ``heldout_seed`` (:func:`heldout_overrides`)."""
+    ``heldout`` / ``heldout_traffic`` the test split of simulation / traffic draw ``heldout_seed``
+    (:func:`heldout_overrides`)."""
     if stage not in (*STAGES, "train"):
         raise ValueError(f"stage {stage!r}; expected one of {(*STAGES, 'train')}")
-    overrides = heldout_overrides(load_run_config(run_dir), heldout_seed) if stage == "heldout" else []
+    held_out = stage in HELDOUT_STAGES
+    overrides = heldout_overrides(load_run_config(run_dir), heldout_seed, stage) if held_out else []
     run = load_trained(run_dir, which, overrides)
-    split = "test" if stage == "heldout" else stage
+    split = "test" if held_out else stage
     run.datamodule.setup(split)
     return run, run.datamodule.samples[split]
 
 
-def heldout_overrides(cfg: DictConfig, seed: int) -> list[str]:
+def heldout_overrides(cfg: DictConfig, seed: int, stage: str = "heldout") -> list[str]:
     """Overrides that make the test split 90 % of the scenarios of simulation ``seed`` of the run's
-    benchmark preset; an error for another data source or a seed the run trained on."""
+    benchmark preset (``heldout``) or of traffic draw ``seed`` on the run's own simulation
+    (``heldout_traffic``); an error for another data source or a seed the run trained on."""
     source = cfg.data.source
     target = str(source.get("_target_", ""))
     if not target.endswith(".SynthSource"):
-        raise ValueError(f"--stage heldout scores another simulation of the embedded benchmark (data=synth); "
+        raise ValueError(f"--stage {stage} scores another simulation of the embedded benchmark (data=synth); "
                          f"this run's data source is {target!r}")
-    trained = [int(source.seed), *(int(s) for s in source.get("extra_train_seeds") or [])]
-    if seed in trained:
-        raise ValueError(f"--heldout-seed {seed}: the run trained on simulation seeds {trained}; give another seed")
-    overrides = [f"data.source.seed={seed}", *(f"data.windows.{k}={v}" for k, v in HELDOUT_FRACTIONS.items())]
+    if stage == "heldout":
+        trained = [int(source.seed), *(int(s) for s in source.get("extra_train_seeds") or [])]
+        if seed in trained:
+            raise ValueError(f"--heldout-seed {seed}: the run trained on simulation seeds {trained}; give another seed")
+        overrides = [f"data.source.seed={seed}"]
+    elif stage == "heldout_traffic":
+        if source.get("traffic_seed") is not None and int(source.traffic_seed) == seed:
+            raise ValueError(f"--heldout-seed {seed}: the run trained on traffic draw {seed}; give another seed")
+        overrides = [f"{'' if 'traffic_seed' in source else '+'}data.source.traffic_seed={seed}"]
+    else:
+        raise ValueError(f"stage {stage!r}; expected one of {HELDOUT_STAGES}")
+    overrides += [f"data.windows.{k}={v}" for k, v in HELDOUT_FRACTIONS.items()]
     return overrides + (["data.source.extra_train_seeds=[]"] if "extra_train_seeds" in source else [])
 
 
@@ -232,16 +253,16 @@ def score(run: Run, cfg: DictConfig, run_dir: Path, which: str, stage: str) -> P
 def evaluate(run_dir: Path, which: str = "best", out: Path | None = None, stage: str = "test",
              overrides: Sequence[str] = (), heldout_seed: int = 1) -> dict:
     """Score ``run_dir``'s checkpoint on ``stage`` with ``overrides``; returns the payload written to
-    ``out`` (default: :func:`default_output`). ``heldout`` is the test stage of simulation
-    ``heldout_seed`` (:func:`heldout_overrides`)."""
+    ``out`` (default: :func:`default_output`). ``heldout`` / ``heldout_traffic`` are the test stage of
+    simulation / traffic draw ``heldout_seed`` (:func:`heldout_overrides`)."""
     if stage not in STAGES:  # before anything is built
         raise ValueError(f"stage {stage!r}; expected one of {STAGES}")
     scored, evaluation = stage, {"evaluated_stage": stage, "evaluation_overrides": list(overrides)}
     default = default_output(run_dir, stage, overrides)
-    if stage == "heldout":
-        overrides = [*heldout_overrides(load_run_config(run_dir), heldout_seed), *overrides]
+    if stage in HELDOUT_STAGES:
+        overrides = [*heldout_overrides(load_run_config(run_dir), heldout_seed, stage), *overrides]
         scored, evaluation["heldout_seed"] = "test", heldout_seed
-        default = default.with_name(default.name.replace("heldout", f"heldout_seed{heldout_seed}", 1))
+        default = default.with_name(f"{stage}_seed{heldout_seed}{default.name.removeprefix(stage)}")
     run, cfg = rebuild(run_dir, overrides)
     checkpoint = score(run, cfg, run_dir, which, scored)
     evaluation["evaluated_checkpoint"] = str(checkpoint)
@@ -272,8 +293,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("run_dir", type=Path, help="a run's output folder (it holds .hydra/ and checkpoints/)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
     parser.add_argument("--stage", choices=STAGES, default="test",
-                        help="split to score (default: test; heldout: a fresh simulation of the benchmark)")
-    parser.add_argument("--heldout-seed", type=int, default=1, help="simulation seed of --stage heldout (default 1)")
+                        help="split to score (default: test; heldout: a fresh simulation of the benchmark; "
+                             "heldout_traffic: fresh traffic on the run's own networks)")
+    parser.add_argument("--heldout-seed", type=int, default=1,
+                        help="simulation (heldout) or traffic-draw (heldout_traffic) seed (default 1)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="change a config value before rebuilding (repeatable), e.g. model.sigma_sample=1.5")
     parser.add_argument("--out", type=Path, default=None,

@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--index", type=int, nargs="*", default=None, help="these windows of the split instead")
     parser.add_argument("--samples", type=int, default=20, help="N sampled futures (default 20)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
-    parser.add_argument("--stage", default="test", choices=("test", "val", "heldout"))
+    parser.add_argument("--stage", default="test", choices=("test", "val", "heldout", "heldout_traffic"))
     parser.add_argument("--radius", type=float, default=30.0, help="half-width (m) of each panel around its focus agent")
     args = parser.parse_args(argv)
     return run_command(lambda: print(qualitative_figure(

@@ -3,6 +3,11 @@
 Network ``i`` of a dataset gets its own seed derived from (seed, i) and writes the scenarios
 ``i * per_network ... (i + 1) * per_network - 1``, so networks can run in parallel processes and
 the bytes written do not depend on the number of processes.
+
+A *traffic draw* (``traffic_seed``) rebuilds another dataset's networks from the specs its manifest
+records and draws everything else anew (demand, simulation, labels, scenario windows): new traffic
+on the same roads, which is what the ``small`` preset's test split is to its training split (its
+scenarios share the four networks), at any size.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -24,7 +30,7 @@ from loki_exp.data.cache import interprocess_lock
 from loki_exp.data.sumo.demand import ALL_TYPES, write_demand
 from loki_exp.data.sumo.labels import pedestrian_actions, vehicle_lane_flags, vehicle_states
 from loki_exp.data.sumo.markers import pedestrian_destinations
-from loki_exp.data.sumo.networks import build_network, draw_network
+from loki_exp.data.sumo.networks import NetworkSpec, build_network, draw_network
 from loki_exp.data.sumo.presets import Preset, get_preset
 from loki_exp.data.sumo.roadnet import RoadNet, read_roadnet
 from loki_exp.data.sumo.scenario import LANE_COLUMNS, LabelledRecording, Window, draw_person_attributes, write_scenario
@@ -37,6 +43,7 @@ EGO_SKIP_FRAMES = 5  # frames after an ego appears before its first scenario sta
 MAX_STEP_JUMP = 10.0  # m per step: a larger jump is a SUMO teleport and splits the ego's drive
 MAX_ATTEMPTS = 3  # networks drawn for one slot before giving up
 MIN_EGO_TRAVEL = 10.0  # m: windows where the ego barely moves (stuck in a jam) are skipped
+TRAFFIC_STREAM = 7919  # seed part that keeps a traffic draw's random streams apart from the dataset's own
 
 
 @dataclass
@@ -47,6 +54,7 @@ class NetworkReport:
     frames: int
     skipped_windows: dict[str, int]
     seconds: float
+    spec: dict  # the NetworkSpec drawn: a traffic draw rebuilds the network from it
 
 
 def derived_seed(*parts: int) -> int:
@@ -128,20 +136,31 @@ class PreparedNetwork:
     recording: LabelledRecording
     windows: list[Window]
     skipped: dict[str, int]
+    spec: NetworkSpec
 
 
-def prepare_network(preset_name: str, seed: int, index: int) -> PreparedNetwork:
+def prepare_network(preset_name: str, seed: int, index: int, traffic_seed: int | None = None,
+                    spec: NetworkSpec | None = None) -> PreparedNetwork:
     """Build network ``index``, simulate it, label the recording and cut its scenario windows.
 
     A network too jammed to give its quota of scenario windows is replaced by a freshly drawn one
-    (a deterministic function of seed, index and attempt); each replacement is logged.
+    (a deterministic function of seed, index and attempt); each replacement is logged. A traffic
+    draw (``traffic_seed``, with the network's recorded ``spec``) keeps the network and draws its
+    traffic again instead.
     """
+    if (traffic_seed is None) != (spec is None):
+        raise ValueError("a traffic draw needs both traffic_seed and the network's spec")
     problems = []
     for attempt in range(MAX_ATTEMPTS):
+        if traffic_seed is None:
+            rng = random.Random(derived_seed(seed, index) if attempt == 0 else derived_seed(seed, index, 1000 + attempt))
+            drawn = draw_network(rng, get_preset(preset_name).lefthand_share)
+        else:
+            rng, drawn = random.Random(derived_seed(seed, index, TRAFFIC_STREAM, traffic_seed, attempt)), spec
         try:
-            return _prepare_once(preset_name, seed, index, attempt)
+            return _prepare_once(preset_name, drawn, rng, index, attempt)
         except NotEnoughWindows as err:
-            log.warning("%s; drawing another network", err)
+            log.warning("%s; drawing %s", err, "another network" if traffic_seed is None else "the traffic again")
             problems.append(str(err))
     raise RuntimeError(f"network {index}: no usable network in {MAX_ATTEMPTS} attempts: {problems}; lengthen "
                        f"demand.duration or add egos in preset {preset_name!r}")
@@ -151,10 +170,8 @@ class NotEnoughWindows(RuntimeError):
     """A simulated network gave fewer scenario windows than its quota."""
 
 
-def _prepare_once(preset_name: str, seed: int, index: int, attempt: int) -> PreparedNetwork:
+def _prepare_once(preset_name: str, spec: NetworkSpec, rng: random.Random, index: int, attempt: int) -> PreparedNetwork:
     preset = get_preset(preset_name)
-    rng = random.Random(derived_seed(seed, index) if attempt == 0 else derived_seed(seed, index, 1000 + attempt))
-    spec = draw_network(rng, preset.lefthand_share)
     with tempfile.TemporaryDirectory(prefix="loki-sumo-") as tmp:
         folder = Path(tmp)
         net_path = build_network(spec, folder / "net.net.xml")
@@ -170,41 +187,53 @@ def _prepare_once(preset_name: str, seed: int, index: int, attempt: int) -> Prep
     if len(windows) < preset.scenarios_per_network:
         raise NotEnoughWindows(f"network {index} attempt {attempt} ({spec}) gave {len(windows)} of "
                                f"{preset.scenarios_per_network} scenario windows (skipped {skipped})")
-    return PreparedNetwork(description, labelled, windows, skipped)
+    return PreparedNetwork(description, labelled, windows, skipped, spec)
 
 
-def generate_network(preset_name: str, seed: int, index: int, out: str) -> NetworkReport:
-    """Simulate network ``index`` and write its scenarios into ``out``."""
+def generate_network(preset_name: str, seed: int, index: int, out: str, traffic_seed: int | None = None,
+                     spec: NetworkSpec | None = None) -> NetworkReport:
+    """Simulate network ``index`` (a traffic draw: on ``spec``) and write its scenarios into ``out``."""
     start = time.perf_counter()
     preset = get_preset(preset_name)
-    prepared = prepare_network(preset_name, seed, index)
+    prepared = prepare_network(preset_name, seed, index, traffic_seed, spec)
+    traffic = () if traffic_seed is None else (TRAFFIC_STREAM, traffic_seed)
     frames = 0
     for j, window in enumerate(prepared.windows):
         number = index * preset.scenarios_per_network + j
         written = write_scenario(Path(out) / f"scenario_{number:03d}", prepared.recording, window, preset,
-                                 derived_seed(seed, index, j))
+                                 derived_seed(seed, index, j, *traffic))
         frames += written.frames
     return NetworkReport(index, prepared.description, len(prepared.windows), frames, prepared.skipped,
-                         time.perf_counter() - start)
+                         time.perf_counter() - start, asdict(prepared.spec))
 
 
-def generate(preset_name: str, out: Path, seed: int, jobs: int = 1) -> list[NetworkReport]:
-    """Write the whole preset into ``out`` (created; must not exist or be empty).
+def generate(preset_name: str, out: Path, seed: int, jobs: int = 1, traffic_seed: int | None = None,
+             networks: Sequence[Mapping[str, Any]] | None = None) -> list[NetworkReport]:
+    """Write the whole preset into ``out`` (created; must not exist or be empty). A traffic draw
+    (``traffic_seed``) takes the networks from ``networks``, the ``spec`` entries of seed's manifest.
 
     The emptiness check and the writing hold an inter-process lock (``.<out name>.lock`` beside
     ``out``): of two processes given the same folder, the second waits and then finds it not empty.
     """
     preset = get_preset(preset_name)
     out = Path(out)
+    if traffic_seed is None:
+        specs: list[NetworkSpec | None] = [None] * preset.networks
+    elif networks is None or len(networks) != preset.networks:
+        raise ValueError(f"a traffic draw of preset {preset_name!r} needs the specs of its {preset.networks} "
+                         f"networks; got {None if networks is None else len(networks)}")
+    else:
+        specs = [NetworkSpec(**spec) for spec in networks]
     with interprocess_lock(out.parent / f".{out.name}.lock", f"the SUMO preset {out}"):
-        return _generate_into(preset_name, preset.networks, out, seed, jobs)
+        return _generate_into(preset_name, specs, out, seed, jobs, traffic_seed)
 
 
-def _generate_into(preset_name: str, networks: int, out: Path, seed: int, jobs: int) -> list[NetworkReport]:
+def _generate_into(preset_name: str, specs: list[NetworkSpec | None], out: Path, seed: int, jobs: int,
+                   traffic_seed: int | None) -> list[NetworkReport]:
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} is not empty; the generator writes into a new folder")
     out.mkdir(parents=True, exist_ok=True)
-    args = [(preset_name, seed, i, str(out)) for i in range(networks)]
+    args = [(preset_name, seed, i, str(out), traffic_seed, spec) for i, spec in enumerate(specs)]
     if jobs > 1:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
             reports = list(pool.map(generate_network, *zip(*args)))
@@ -213,7 +242,8 @@ def _generate_into(preset_name: str, networks: int, out: Path, seed: int, jobs: 
     for r in reports:
         log.info("network %d (%s): %d scenarios, %d frames, skipped %s, %.1f s", r.index, r.network, r.scenarios,
                  r.frames, r.skipped_windows, r.seconds)
-    manifest = {"preset": preset_name, "seed": seed, "scenarios": sum(r.scenarios for r in reports),
+    manifest = {"preset": preset_name, "seed": seed, **({} if traffic_seed is None else {"traffic_seed": traffic_seed}),
+                "scenarios": sum(r.scenarios for r in reports),
                 "frames": sum(r.frames for r in reports),
                 "networks": [{k: v for k, v in asdict(r).items() if k != "seconds"} for r in reports]}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")

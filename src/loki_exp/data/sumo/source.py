@@ -1,6 +1,7 @@
 """``data=synth``: the SUMO benchmark as a SampleSource, generated on first use and cached.
 
-The preset is generated into ``cache_dir/synth/<preset>-seed<seed>/`` through a temporary folder
+The preset is generated into ``cache_dir/synth/<preset>-seed<seed>/`` (a traffic draw on seed's
+networks into ``<preset>-seed<seed>-traffic<t>/``, after seed's own folder) through a temporary folder
 that is renamed into place only when complete, so an interrupted run never leaves a folder that
 looks finished. The folder's manifest records a fingerprint of the generator's code and SUMO's
 version; a folder from other code is regenerated, not trusted. Reading is LOKI's own reader.
@@ -47,27 +48,36 @@ def generator_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
-def preset_folder(preset: str, seed: int, cache_dir: str | Path) -> Path:
-    """``cache_dir/synth/<preset>-seed<seed>``: where a preset is generated."""
-    return Path(cache_dir) / "synth" / f"{preset}-seed{seed}"
+def preset_folder(preset: str, seed: int, cache_dir: str | Path, traffic_seed: int | None = None) -> Path:
+    """``cache_dir/synth/<preset>-seed<seed>[-traffic<t>]``: where a preset is generated."""
+    traffic = "" if traffic_seed is None else f"-traffic{traffic_seed}"
+    return Path(cache_dir) / "synth" / f"{preset}-seed{seed}{traffic}"
 
 
-def preset_lock(preset: str, seed: int, cache_dir: str | Path):
+def preset_lock(preset: str, seed: int, cache_dir: str | Path, traffic_seed: int | None = None):
     """The inter-process lock of one preset folder (held while it is checked, generated or read)."""
-    folder = preset_folder(preset, seed, cache_dir)
+    folder = preset_folder(preset, seed, cache_dir, traffic_seed)
     return interprocess_lock(lock_path(cache_dir, f"synth-{folder.name}"), f"the SUMO preset {folder}")
 
 
-def ensure_generated(preset: str, seed: int, cache_dir: str | Path, jobs: int = 1) -> Path:
-    """The folder of ``preset``/``seed`` under ``cache_dir``, generated first if missing or stale
-    (under the preset's inter-process lock)."""
+def ensure_generated(preset: str, seed: int, cache_dir: str | Path, jobs: int = 1,
+                     traffic_seed: int | None = None) -> Path:
+    """The folder of ``preset``/``seed`` (or of its traffic draw ``traffic_seed``) under ``cache_dir``,
+    generated first if missing or stale (under the folder's inter-process lock)."""
     get_preset(preset)  # unknown names fail before any work
-    with preset_lock(preset, seed, cache_dir):
-        return _ensure_generated_locked(preset, seed, cache_dir, jobs)
+    with preset_lock(preset, seed, cache_dir, traffic_seed):
+        return _ensure_generated_locked(preset, seed, cache_dir, jobs, traffic_seed)
 
 
-def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs: int) -> Path:
-    final = preset_folder(preset, seed, cache_dir)
+def network_specs(preset: str, seed: int, cache_dir: str | Path, jobs: int = 1) -> list[dict]:
+    """The network specs that seed's own folder was generated on (generating it first if needed)."""
+    manifest = ensure_generated(preset, seed, cache_dir, jobs) / MANIFEST
+    return [network["spec"] for network in json.loads(manifest.read_text())["networks"]]
+
+
+def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs: int,
+                             traffic_seed: int | None = None) -> Path:
+    final = preset_folder(preset, seed, cache_dir, traffic_seed)
     base = final.parent
     fingerprint = generator_fingerprint()
     manifest = final / MANIFEST
@@ -83,8 +93,15 @@ def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs
     base.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=base))
     try:
-        log.info("generating the SUMO benchmark preset %r (seed %d) into %s", preset, seed, final)
-        generate(preset, tmp / "data", seed, jobs)
+        if traffic_seed is None:
+            log.info("generating the SUMO benchmark preset %r (seed %d) into %s", preset, seed, final)
+            generate(preset, tmp / "data", seed, jobs)
+        else:
+            # seed's folder has its own lock; taken after this one, never the other way round
+            specs = network_specs(preset, seed, cache_dir, jobs)
+            log.info("generating traffic draw %d on the networks of preset %r (seed %d) into %s", traffic_seed,
+                     preset, seed, final)
+            generate(preset, tmp / "data", seed, jobs, traffic_seed=traffic_seed, networks=specs)
         data = tmp / "data"
         record = json.loads((data / MANIFEST).read_text())
         record["generator"] = fingerprint
@@ -104,12 +121,14 @@ class SynthSource:
 
     ``extra_train_seeds``: more simulations of the same preset (other networks and traffic, one
     per seed) whose every scenario joins the training split, so the training set grows while
-    validation and test stay those of ``seed``.
+    validation and test stay those of ``seed``. ``traffic_seed``: read a traffic draw on seed's
+    networks instead of seed's own scenarios (``python -m loki_exp.evaluate --stage heldout_traffic``
+    scores a run on one: new traffic on the roads it trained on).
     """
 
     def __init__(self, preset: str, seed: int, cache_dir: str | Path | None,
                  windows: WindowConfig | Mapping[str, Any], jobs: int = 1, read_jobs: int = 2,
-                 extra_train_seeds: Sequence[int] = ()) -> None:
+                 extra_train_seeds: Sequence[int] = (), traffic_seed: int | None = None) -> None:
         if cache_dir is None:
             raise ValueError("SynthSource needs a cache_dir to generate its preset into (paths.cache_dir)")
         extra_train_seeds = [int(s) for s in extra_train_seeds]
@@ -117,6 +136,7 @@ class SynthSource:
             raise ValueError(f"extra_train_seeds={extra_train_seeds} must be distinct and exclude the "
                              f"evaluated preset's seed {seed}: its validation and test scenarios would be trained on")
         self.preset, self.seed, self.cache_dir, self.jobs = preset, seed, Path(cache_dir), jobs
+        self.traffic_seed = None if traffic_seed is None else int(traffic_seed)
         self.windows, self.read_jobs = windows, read_jobs
         self.extra_train = [SynthSource(preset, s, cache_dir, windows, jobs, read_jobs) for s in extra_train_seeds]
         self._source: LokiSource | None = None
@@ -124,7 +144,7 @@ class SynthSource:
     @property
     def root(self) -> Path:
         """The generated folder (generating it on first access)."""
-        return ensure_generated(self.preset, self.seed, self.cache_dir, self.jobs)
+        return ensure_generated(self.preset, self.seed, self.cache_dir, self.jobs, self.traffic_seed)
 
     def load(self, split: str) -> list[SceneSample]:
         """Samples of ``split`` (for ``train``, with every split of the extra training seeds)."""
@@ -141,8 +161,8 @@ class SynthSource:
         no other process can replace the folder while its files are fingerprinted or read."""
         if self._source is None:
             get_preset(self.preset)
-            with preset_lock(self.preset, self.seed, self.cache_dir):
-                root = _ensure_generated_locked(self.preset, self.seed, self.cache_dir, self.jobs)
+            with preset_lock(self.preset, self.seed, self.cache_dir, self.traffic_seed):
+                root = _ensure_generated_locked(self.preset, self.seed, self.cache_dir, self.jobs, self.traffic_seed)
                 source = LokiSource(root, self.windows, self.cache_dir, read_jobs=self.read_jobs)
                 source.load(split)  # every split is read (or built) at once, inside the lock
             self._source = source
