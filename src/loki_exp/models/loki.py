@@ -79,8 +79,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   vehicles −5.6 % on validation and +2.2 % held-out, pedestrians +1.6 % and −1.0 %; intentions
   within 1 point. Held-out, seed 1, by last observed action (``by_action --stage heldout``):
   walkers 0.401 m (0.90 x the reference; the cv base's seed-42 run 0.95 x), stopped 0.89 x
-  (0.995 x), waiting to cross 1.14 x (1.07 x). The default since 2026-12-23: both splits agree on the pedestrians in
-  every seed, the vehicles' cost is on one split and smaller.
+  (0.995 x), waiting to cross 1.14 x (1.07 x). On a traffic draw of the training networks (``evaluate --stage heldout_traffic``,
+  ``results/heldout_traffic/``), seed 42: pedestrians −3.2 %, vehicles +1.1 %. The default since
+  2026-12-23: every split agrees on the pedestrians in every seed, the vehicles' cost is smaller and
+  on two splits of three.
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper:
   none): c_i reads the last observed frame's scene graph once, c' = c + TransformerConv(c, e).
   Why: a pedestrian's constant-velocity endpoint error is 0.5 m or less for 66 % of validation
