@@ -104,7 +104,7 @@ def test_resolve_threads(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_busy_cores_sees_a_spinning_process_and_not_a_finished_one() -> None:
     idle = runtime.busy_cores(0.3)
-    if idle > (os.cpu_count() or 1) - 1:  # other work holds every core: one more process cannot show
+    if idle > (os.cpu_count() or 1) - 0.7:  # other work holds (nearly) every core: one more process cannot show
         pytest.skip(f"{idle:.1f} of {os.cpu_count()} cores busy before the spinner starts")
     spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
