@@ -28,13 +28,18 @@ def run_command(action: Callable[[], None], level: int = logging.INFO) -> int:
     return 0
 
 
+#: Splits a trained run can be scored on: its own test and validation splits, and the test split of
+#: another simulation of its preset (``heldout``) or of a traffic draw on its networks (``heldout_traffic``).
+STAGES = ("test", "val", "heldout", "heldout_traffic")
+
+
 def run_parser(prog: str, doc: str, run_help: str = "a trained run's folder (with .hydra/ and checkpoints/)",
                default_stage: str = "test", stage_help: str | None = None) -> argparse.ArgumentParser:
     """The arguments of a tool that scores a trained run's checkpoint: RUN_DIR, --stage, --ckpt;
     the tool adds its own, then :func:`add_out`."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help=run_help)
-    parser.add_argument("--stage", choices=("test", "val", "train", "heldout", "heldout_traffic"), default=default_stage,
+    parser.add_argument("--stage", choices=(*STAGES, "train"), default=default_stage,
                         help=stage_help or "split to score (heldout: a fresh simulation of the embedded benchmark; "
                                            "heldout_traffic: fresh traffic on the run's own networks)")
     parser.add_argument("--heldout-seed", type=int, default=1,

@@ -60,7 +60,7 @@ from rich.console import Console
 from loki_exp import runtime
 from loki_exp.callbacks import summary_table
 from loki_exp.data.batch import SceneSample
-from loki_exp.cli import run_command
+from loki_exp.cli import STAGES, run_command
 from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint
 from loki_exp.run_record import metrics_record, update_metrics_file, write_run_record
 
@@ -150,7 +150,6 @@ def load_trained(run_dir: Path, which: str, overrides: Sequence[str] = ()) -> Ru
     return run
 
 
-STAGES = ("test", "val", "heldout", "heldout_traffic")
 #: Stages scored on another simulation than the run's: the test split of it, under these overrides.
 HELDOUT_STAGES = ("heldout", "heldout_traffic")
 _MISSING = object()

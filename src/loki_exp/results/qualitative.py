@@ -26,7 +26,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from loki_exp.cli import run_command  # noqa: E402
+from loki_exp.cli import STAGES, run_command  # noqa: E402
 from loki_exp.data import schema  # noqa: E402
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample  # noqa: E402
 from loki_exp.evaluate import load_split  # noqa: E402
@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--index", type=int, nargs="*", default=None, help="these windows of the split instead")
     parser.add_argument("--samples", type=int, default=20, help="N sampled futures (default 20)")
     parser.add_argument("--ckpt", default="best", help="best (default), last, or a checkpoint path")
-    parser.add_argument("--stage", default="test", choices=("test", "val", "heldout", "heldout_traffic"))
+    parser.add_argument("--stage", default="test", choices=STAGES)
     parser.add_argument("--radius", type=float, default=30.0, help="half-width (m) of each panel around its focus agent")
     args = parser.parse_args(argv)
     return run_command(lambda: print(qualitative_figure(
