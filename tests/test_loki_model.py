@@ -326,7 +326,7 @@ def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
     frame, cv_step = net.frames(batch)
     context = net.encode_observation(batch, frame)
     torch.manual_seed(3)
-    goals = net.sample_goals(batch, context, 20)
+    goals = net.sample_goals(batch, context, 20, cv_step)
     torch.manual_seed(3)
     candidates = net.goal_proposal.sample(context, 50, 1.5)
     torch.testing.assert_close(goals, kmeans_goals(candidates, 20))
@@ -337,11 +337,49 @@ def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
     assert torch.equal(predict(net, batch, 1), predict(model(), batch, 1))
     same_count = model(goal_candidates=20)
     torch.manual_seed(3)
-    kept = same_count.sample_goals(batch, context, 20)
+    kept = same_count.sample_goals(batch, context, 20, cv_step)
     torch.manual_seed(3)
     assert torch.equal(kept, net.goal_proposal.sample(context, 20, 1.5))
     with pytest.raises(ValueError, match="goal_candidates"):
         model(goal_candidates=0)
+
+
+def test_goal_anchors_put_the_mode_and_the_constant_velocity_endpoint_among_the_n_goals():
+    """goal_anchors: the N = 1 forecast is the first of the N = 20 (the same decode), the
+    constant-velocity endpoint's goal the second, and the other 18 are k-means centres of the
+    candidates (the same draw as without anchors)."""
+    batch = make_batch(seed=10)
+    net = model(goal_candidates=50, goal_anchors=["mode", "constant_velocity"])
+    frame, cv_step = net.frames(batch)
+    context = net.encode_observation(batch, frame)
+    torch.manual_seed(3)
+    goals = net.sample_goals(batch, context, 20, cv_step)
+    torch.manual_seed(3)
+    candidates = net.goal_proposal.sample(context, 50, 1.5)
+    torch.testing.assert_close(goals[0], net.goal_proposal.sample(context, 1, 0.0)[0])
+    assert torch.equal(goals[1], torch.zeros_like(goals[1]))  # the CVAE models the offset from constant velocity
+    torch.testing.assert_close(goals[2:], kmeans_goals(candidates, 18))
+    torch.testing.assert_close(predict(net, batch, 20)[0], predict(net, batch, 1)[0], atol=1e-5, rtol=0)
+    # without goal_relative_to_cv the constant-velocity goal is that endpoint in the agent's frame, model units
+    absolute = model(goal_relative_to_cv=False, goal_anchors=["constant_velocity"])
+    frame, cv_step = absolute.frames(batch)
+    endpoint = absolute.goal_endpoints(batch, absolute.sample_goals(batch, context, 20, cv_step)[:1], frame, cv_step)[0]
+    torch.testing.assert_close(endpoint, model_constant_velocity(absolute, batch)[:, -1], atol=1e-4, rtol=0)
+    # without candidates the anchors take the place of the first draws; the N = 1 forecast is unchanged
+    drawn = model(goal_candidates=None, goal_anchors=["constant_velocity"])
+    torch.manual_seed(3)
+    first = drawn.sample_goals(batch, context, 20, cv_step)
+    torch.manual_seed(3)
+    torch.testing.assert_close(first[1:], drawn.goal_proposal.sample(context, 19, 1.5))
+    assert torch.equal(predict(drawn, batch, 1), predict(model(goal_candidates=None), batch, 1))
+    # as many goals as anchors: the anchors alone
+    both = model(goal_anchors=["mode", "constant_velocity"])
+    torch.testing.assert_close(both.sample_goals(batch, context, 2, cv_step),
+                               torch.stack([both.goal_proposal.sample(context, 1, 0.0)[0], torch.zeros_like(goals[0])]))
+    with pytest.raises(ValueError, match="goal_anchors"):
+        model(goal_anchors=["mode", "mode"])
+    with pytest.raises(ValueError, match="goal_anchors"):
+        model(goal_anchors=["median"])
 
 
 def test_mode_intention_goal_trains_the_heads_on_the_z0_decode():

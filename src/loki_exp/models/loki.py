@@ -162,6 +162,26 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   checkpoint, validation, ``results/probes/goal_candidates/``) M = 500 / 1000 gave all agents
   0.513 / 0.514 m against 0.514 m (pedestrians 0.246 / 0.248 against 0.252 m, vehicles 1.058 /
   1.051 against 1.062 m) for 2.5 / 5 x the goal decoder's work: M stays 200.
+* **Anchors among the N = 20 goals** (``goal_anchors: [mode, constant_velocity]``; paper: none):
+  the N goals are the z = 0 goal (so the N = 1 forecast is one of the N = 20), the constant-velocity
+  endpoint, and N − 2 k-means centres of the candidates. Why: the pedestrians' endpoints pile up
+  near constant velocity more than the σ_ped = 2 candidates do (66 % of validation pedestrians end
+  within 0.5 m of it, below), and k-means spends its centres by the candidates' spread; anchors put
+  two forecasts where the truth is densest. Test-time (``python -m loki_exp.evaluate RUN --stage
+  STAGE --set '+model.goal_anchors=[mode,constant_velocity]'``; ``[]`` the previous default), N = 20
+  minADE with against without. Validation, the main job's checkpoint and the probes of seeds 1 /
+  2 / 3 at the pedestrians' goal base: pedestrians 0.236 / 0.233 / 0.237 / 0.224 m
+  against 0.260 / 0.250 / 0.258 / 0.236 m (**−7.3 %**, every run), vehicles 1.026 / 0.988 / 0.964
+  / 0.901 against 1.037 / 0.972 / 0.970 / 0.893 m (+0.2 %); the traffic draw (``--stage
+  heldout_traffic``), the same four: pedestrians 0.216 / 0.214 / 0.215 / 0.213 against 0.238 /
+  0.229 / 0.235 / 0.227 m (**−7.6 %**, every run), vehicles 1.432 / 1.384 / 1.355 / 1.379 against
+  1.429 / 1.384 / 1.347 / 1.377 m (+0.2 %); ``results/probes/goal_anchors/``. N = 1 does not move. Tried as test-time patches (the main job's checkpoint and
+  seed 1's on validation and on a quarter of the traffic draw's windows, not kept), pedestrians
+  against 20 centres: 19 centres and the z = 0 goal −4.8 to −5.4 %; 19 centres and the
+  constant-velocity endpoint −2.0 to −6.7 %; the two anchors as k-means centres that do not move
+  (so the free centres avoid them) −5.1 to −7.7 % against −6.5 to −9.8 % for the two appended,
+  vehicles −1.9 to +0.3 % against level; the appended anchors with σ_ped 2.5 worse than with 2.0
+  in all three runs tried.
 * **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
   agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
   lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
@@ -171,6 +191,9 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   is what 20 draws of an uninformative, calibrated distribution give (minFDE 0.49 m). On a
   held-out simulation (``evaluate --stage heldout``, 10,473 pedestrians; ``results/heldout/``) the
   main job's pedestrians reach 0.269 m, 0.54 x the reference; σ_ped = 1.5 / 2.5 give 0.267 / 0.274 m.
+  The distribution is not the whole bound, though: its 20 centres under-cover the truth's peak at
+  constant velocity, and anchoring two goals there (above) takes validation's pedestrians from
+  0.53 to 0.48 x the reference (the main job's checkpoint, 0.260 → 0.236 m).
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout
@@ -347,7 +370,11 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   0.473 / 0.487 against 0.467 / 0.490 / 0.475 m (+0.5 %), N = 20 vehicles / pedestrians +1.4 / +0.6 %;
   validation vehicles 2.834 / 2.637 / 2.963 m against 2.517 / 2.546 / 2.572 m (+10.5 %; lane changes
   4.06 / 4.20 / 4.85 against 2.31 / 2.45 / 2.72 m). The same split of the verdict as for every agent:
-  left off.
+  left off. The traffic draw of the training networks (``evaluate --stage heldout_traffic``, the
+  split of the test split's kind) settles it, at the pedestrians' goal base, seed 1
+  (``results/heldout_traffic/``): vehicles N = 1 3.658 against 3.471 m (+5.4 %; four seeds without
+  the input span 3.44-3.51 m), as validation says (2.804 against 2.517 m), though the held-out
+  simulation again prefers it (3.064 against 3.212 m). Left off.
 * A single prediction as the mean of 20 goal draws' trajectories instead of z = 0 (test-time):
   pedestrians 0.528 / 0.562 m at σ = 1.0 / 1.5 against 0.492 m, vehicles worse too.
 * Other single goals (test-time, the k = 5 main job's checkpoint, vehicles / pedestrians against the
@@ -493,6 +520,10 @@ ENCODER_INPUTS = 2 + NUM_INTENT_INPUTS + NUM_LANE_FLAGS  # 21
 NUM_SIGNAL_FLAGS = len(schema.SIGNAL_COLUMNS)  # 5, with traffic_light_input (beyond the paper)
 #: Logit given to the classes a head is never trained on (None, Cut in): out of every softmax.
 UNTRAINED_LOGIT = -1.0e4
+
+
+#: Fixed goals that ``goal_anchors`` can put among the N > 1 goals (:meth:`LokiModel.anchor_goals`).
+GOAL_ANCHORS = ("mode", "constant_velocity")
 
 
 def untrained_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
@@ -855,6 +886,7 @@ class LokiModel(ForecastModel):
         sigma_multi: float = 1.5,
         pedestrian_sigma_multi: float | None = None,
         goal_candidates: int | None = 200,
+        goal_anchors: Sequence[str] = (),
         vehicle_scale: float = 1.0,
         pedestrian_scale: float = 0.25,
         agent_frame: bool = True,
@@ -903,6 +935,10 @@ class LokiModel(ForecastModel):
         if goal_candidates is not None and goal_candidates < 1:
             raise ValueError(f"goal_candidates={goal_candidates}; expected null or a positive count")
         self.goal_candidates = goal_candidates
+        unknown = sorted(set(goal_anchors) - set(GOAL_ANCHORS))
+        if unknown or len(set(goal_anchors)) != len(goal_anchors):
+            raise ValueError(f"goal_anchors={list(goal_anchors)}; expected distinct names among {list(GOAL_ANCHORS)}")
+        self.goal_anchors = tuple(goal_anchors)
         self.vehicle_scale, self.pedestrian_scale = vehicle_scale, pedestrian_scale
         self.agent_frame, self.frame_min_speed = agent_frame, frame_min_speed
         self.goal_relative_to_cv = goal_relative_to_cv
@@ -1174,21 +1210,38 @@ class LokiModel(ForecastModel):
             )
         return total
 
-    def sample_goals(self, batch: SceneBatch, context: Tensor, num_samples: int) -> Tensor:
+    def sample_goals(self, batch: SceneBatch, context: Tensor, num_samples: int, cv_step: Tensor) -> Tensor:
         """K goals per agent [K, A, 2] (the CVAE's units): K draws with the truncation σ (the paper),
         or, with ``goal_candidates`` M > K, the K k-means centres of M draws (they cover the
-        distribution instead of piling up near its mode)."""
+        distribution instead of piling up near its mode). For K > 1 the F ``goal_anchors`` come
+        first and the draws or centres fill the other K − F."""
         sigma = self.truncation_sigma(num_samples, batch.agent_type)
-        if num_samples == 1 or self.goal_candidates is None or self.goal_candidates <= num_samples:
-            return self.goal_proposal.sample(context, num_samples, sigma)
-        return kmeans_goals(self.goal_proposal.sample(context, self.goal_candidates, sigma), num_samples)
+        if num_samples == 1:
+            return self.goal_proposal.sample(context, 1, sigma)
+        anchors = self.anchor_goals(context, cv_step, batch.t_fut)
+        free = num_samples - len(anchors)  # >= 0: at most two anchors, and N = 1 returned above
+        if free == 0:
+            return anchors
+        if self.goal_candidates is None or self.goal_candidates <= free:
+            chosen = self.goal_proposal.sample(context, free, sigma)
+        else:
+            chosen = kmeans_goals(self.goal_proposal.sample(context, self.goal_candidates, sigma), free)
+        return torch.cat([anchors, chosen])
+
+    def anchor_goals(self, context: Tensor, cv_step: Tensor, t_fut: int) -> Tensor:
+        """[F, A, 2] the ``goal_anchors`` in the CVAE's units: ``mode`` the z = 0 goal (the N = 1
+        forecast's), ``constant_velocity`` the constant-velocity endpoint."""
+        goals = {"mode": lambda: self.goal_proposal.sample(context, 1, sigma=0.0)[0],
+                 "constant_velocity": lambda: cv_step * t_fut - self._cv_goal(cv_step, t_fut)}
+        return torch.stack([goals[name]() for name in self.goal_anchors]) if self.goal_anchors \
+            else context.new_zeros(0, context.shape[0], 2)
 
     @torch.no_grad()
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
         """K futures in world metres; goals z ~ N(0, σ²) with the truncation σ (z = 0 for N = 1)."""
         frame, cv_step = self.frames(batch)
         context, decoder_context = self.encode(batch, frame, cv_step)
-        goals = self.sample_goals(batch, context, num_samples)  # [K, A, 2]
+        goals = self.sample_goals(batch, context, num_samples, cv_step)  # [K, A, 2]
         return self.forecast_goals(batch, decoder_context, goals, frame, cv_step)
 
     def forecast_goals(self, batch: SceneBatch, decoder_context: Tensor, goals: Tensor, frame: AgentFrame,

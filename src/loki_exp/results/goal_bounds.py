@@ -65,9 +65,9 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
             context, decoder_context = model.encode(batch, frame, cv_step)
             decode = lambda goals: model.forecast_goals(batch, decoder_context, goals, frame, cv_step)
             sigma = model.truncation_sigma(num_samples, batch.agent_type)
-            goals = {"z = 0": model.sample_goals(batch, context, 1),
+            goals = {"z = 0": model.sample_goals(batch, context, 1, cv_step),
                      "ground truth": model.ground_truth_goal(batch, frame, cv_step)[None],
-                     "best of N": model.sample_goals(batch, context, num_samples),
+                     "best of N": model.sample_goals(batch, context, num_samples, cv_step),
                      "best of M": model.goal_proposal.sample(context, draws, sigma)}
             decoded = {name: decode(g) for name, g in goals.items()}
             single = {name: decoded[name] for name in SINGLE_GOALS}

@@ -82,6 +82,9 @@ model:
   road_radius: 35.0
   scene_context: none
   traffic_light_input: false
+  goal_anchors:
+  - mode
+  - constant_velocity
 windows:
   obs_len: 15
   pred_len: 25

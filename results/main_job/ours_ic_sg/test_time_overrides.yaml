@@ -1,0 +1,2 @@
+- threads=1
+- +model.goal_anchors=[mode,constant_velocity]
