@@ -320,15 +320,22 @@ def test_single_shot_is_deterministic_and_twenty_samples_are_distinct():
     assert per_type.tolist() == [1.0, 3.0, 1.0]  # vehicle, pedestrian, vehicle
 
 
-def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
+def twenty_goals_and_their_candidates(**kwargs) -> tuple[LokiModel, SceneBatch, torch.Tensor, torch.Tensor,
+                                                               torch.Tensor, torch.Tensor]:
+    """(model with 50 candidates, batch, context, cv_step, its 20 goals, the 50 candidates they were
+    chosen from), the candidates drawn again from the same seed."""
     batch = make_batch(seed=10)
-    net = model(goal_candidates=50)
+    net = model(goal_candidates=50, **kwargs)
     frame, cv_step = net.frames(batch)
     context = net.encode_observation(batch, frame)
     torch.manual_seed(3)
     goals = net.sample_goals(batch, context, 20, cv_step)
     torch.manual_seed(3)
-    candidates = net.goal_proposal.sample(context, 50, 1.5)
+    return net, batch, context, cv_step, goals, net.goal_proposal.sample(context, 50, 1.5)
+
+
+def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
+    net, batch, context, cv_step, goals, candidates = twenty_goals_and_their_candidates()
     torch.testing.assert_close(goals, kmeans_goals(candidates, 20))
     # each centre is the mean of the candidates nearest to it, so it lies inside their spread
     low, high = candidates.min(0).values, candidates.max(0).values
@@ -348,14 +355,8 @@ def test_goal_anchors_put_the_mode_and_the_constant_velocity_endpoint_among_the_
     """goal_anchors: the N = 1 forecast is the first of the N = 20 (the same decode), the
     constant-velocity endpoint's goal the second, and the other 18 are k-means centres of the
     candidates (the same draw as without anchors)."""
-    batch = make_batch(seed=10)
-    net = model(goal_candidates=50, goal_anchors=["mode", "constant_velocity"])
-    frame, cv_step = net.frames(batch)
-    context = net.encode_observation(batch, frame)
-    torch.manual_seed(3)
-    goals = net.sample_goals(batch, context, 20, cv_step)
-    torch.manual_seed(3)
-    candidates = net.goal_proposal.sample(context, 50, 1.5)
+    anchors = ["mode", "constant_velocity"]
+    net, batch, context, cv_step, goals, candidates = twenty_goals_and_their_candidates(goal_anchors=anchors)
     torch.testing.assert_close(goals[0], net.goal_proposal.sample(context, 1, 0.0)[0])
     assert torch.equal(goals[1], torch.zeros_like(goals[1]))  # the CVAE models the offset from constant velocity
     torch.testing.assert_close(goals[2:], kmeans_goals(candidates, 18))
