@@ -14,6 +14,7 @@ import torch.nn.functional as F
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
 from loki_exp.models.base import ForecastModel
+from loki_exp.evaluate import load_split
 from loki_exp.models.cv import ConstantVelocity
 from loki_exp.results.by_action import agent_rows, main, summarise
 from predict_support import finish_tiny_run
@@ -55,9 +56,16 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     moving = rows["last_action"] == "Moving"
     assert (rows.loc[moving, "model_correct"] == rows.loc[moving, "frames"]).all()
     assert (rows.loc[~moving, "model_correct"] == 0).all() and (~moving).any()
+    # "Moving" departs from persistence on every frame of the others, and is wrong on each of them
+    assert (rows.loc[moving, "model_departs"] == 0).all()
+    assert (rows.loc[~moving, "model_departs"] == rows.loc[~moving, "frames"]).all()
+    assert (rows["model_departs_right"] == 0).all()
     table = summarise(rows).set_index(["type", "last observed action"])
     assert table.loc[("vehicle", "Moving"), "intent acc model"] == 1.0
     assert table.loc[("vehicle", "all"), "intent acc reference"] == 1.0
+    assert table.loc[("vehicle", "Moving"), "departs from reference"] == 0.0
+    assert np.isnan(table.loc[("vehicle", "Moving"), "right when departing"])  # no departure to score
+    assert table.loc[("vehicle", "Turn left"), ["departs from reference", "right when departing"]].tolist() == [1.0, 0.0]
     vehicles = rows[rows["type"] == "vehicle"]
     assert table.loc[("vehicle", "all"), "intent acc model"] == pytest.approx(
         vehicles["model_correct"].sum() / vehicles["frames"].sum())
@@ -72,6 +80,7 @@ def test_summary_of_hand_made_rows():
         "ade_scored": [True, False, True],
         "model_ade": [1.0, 9.0, 2.0], "reference_ade": [2.0, 9.0, 6.0],
         "model_correct": [5, 0, 10], "reference_correct": [10, 10, 10], "frames": [10, 10, 10],
+        "model_departs": [6, 10, 0], "model_departs_right": [1, 0, 0],
         "truth_stays": [True, True, False], "model_stays": [False, True, False], "reference_stays": [True, True, True],
         "model_samples_stay": [0.5, 0.1, 0.0],
         "truth_ahead": [0.0, 7.0, 30.0], "model_ahead": [2.0, 7.0, 40.0], "reference_ahead": [1.0, 7.0, 36.0],
@@ -79,6 +88,9 @@ def test_summary_of_hand_made_rows():
     table = summarise(rows).set_index("last observed action")
     assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
     assert table.loc["Stopped", "share of frame gap"] == 1.0 and table.loc["Moving", "share of frame gap"] == 0.0
+    assert table.loc["Stopped", "departs from reference"] == pytest.approx(16 / 20)
+    assert table.loc["Stopped", "right when departing"] == pytest.approx(1 / 16)
+    assert table.loc["all", "departs from reference"] == pytest.approx(16 / 30)
     assert table.loc["Stopped", "ADE agents"] == 1 and table.loc["Stopped", "ADE ratio"] == 0.5  # the unscored one left out
     assert table.loc["all", "ADE ratio"] == pytest.approx(3.0 / 8.0)
     assert table.loc["Moving", "share of ADE gap"] == pytest.approx(4.0 / 5.0)
@@ -97,3 +109,12 @@ def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):
     for kind in ("vehicle", "pedestrian"):
         assert table.loc[(kind, "all"), "intent acc model"] == pytest.approx(metrics[f"test/N1/intent_acc/{kind}"])
     assert table.loc[("pedestrian", "all"), "ADE model"] == pytest.approx(metrics["test/N1/ADE/pedestrian"], rel=1e-5)
+
+
+def test_set_changes_the_rebuilt_run_before_it_is_scored(tmp_path: Path):
+    run_dir = finish_tiny_run(tmp_path / "tiny")
+    run, _ = load_split(run_dir, "best", "test", overrides=["model.noise=0.125"])
+    assert run.system.model.noise == 0.125  # the run's own value is 0.25 (tests/conf/experiment/tiny_a.yaml)
+    assert load_split(run_dir, "best", "test")[0].system.model.noise == 0.25
+    assert main([str(run_dir), "--set", "model.noise=0", "--out", str(tmp_path / "no_noise.csv")]) == 0
+    assert main([str(run_dir), "--set", "model.no_such_setting=1"]) == 2  # a typo is refused, not ignored

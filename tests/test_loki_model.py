@@ -351,7 +351,7 @@ def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
         model(goal_candidates=0)
 
 
-def test_goal_anchors_put_the_mode_and_the_constant_velocity_endpoint_among_the_n_goals():
+def test_goal_anchors_put_the_mode_the_constant_velocity_endpoint_and_stay_among_the_n_goals():
     """goal_anchors: the N = 1 forecast is the first of the N = 20 (the same decode), the
     constant-velocity endpoint's goal the second, and the other 18 are k-means centres of the
     candidates (the same draw as without anchors)."""
@@ -377,6 +377,17 @@ def test_goal_anchors_put_the_mode_and_the_constant_velocity_endpoint_among_the_
     both = model(goal_anchors=["mode", "constant_velocity"])
     torch.testing.assert_close(both.sample_goals(batch, context, 2, cv_step),
                                torch.stack([both.goal_proposal.sample(context, 1, 0.0)[0], torch.zeros_like(goals[0])]))
+    # fewer goals than anchors: the first ones
+    three = model(goal_anchors=["mode", "constant_velocity", "stay"])
+    torch.testing.assert_close(three.sample_goals(batch, context, 2, cv_step),
+                               both.sample_goals(batch, context, 2, cv_step))
+    # stay: the endpoint is the last observed position, with and without goal_relative_to_cv
+    for relative in (True, False):
+        staying = model(goal_relative_to_cv=relative, goal_anchors=["stay"])
+        frame, cv_step = staying.frames(batch)
+        goal = staying.sample_goals(batch, context, 20, cv_step)[:1]
+        torch.testing.assert_close(staying.goal_endpoints(batch, goal, frame, cv_step)[0], batch.last_obs_pos,
+                                   atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="goal_anchors"):
         model(goal_anchors=["mode", "mode"])
     with pytest.raises(ValueError, match="goal_anchors"):

@@ -48,6 +48,15 @@ def run_parser(prog: str, doc: str, run_help: str = "a trained run's folder (wit
     return parser
 
 
+def add_set(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--set KEY=VALUE`` (repeatable): a config change before the run is rebuilt, as
+    ``evaluate --set`` (a test-time setting such as the persistence bias, measured without retraining)."""
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a config value of the run before rebuilding it (repeatable), "
+                             "e.g. model.vehicle_persistence_bias=0")
+    return parser
+
+
 def add_out(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """``--out FILE``: the table also as CSV (:func:`print_table`)."""
     parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")

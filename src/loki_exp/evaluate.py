@@ -157,16 +157,17 @@ _MISSING = object()
 HELDOUT_FRACTIONS = {"test_fraction": 0.9, "val_fraction": 0.05}
 
 
-def load_split(run_dir: Path, which: str, stage: str, heldout_seed: int = 1) -> tuple[Run, list[SceneSample]]:
-    """The trained run (:func:`load_trained`) and the windows of ``stage``, for the tools that score a
-    checkpoint outside Lightning's loops: ``train`` / ``val`` / ``test`` as the run split them,
-    ``heldout`` / ``heldout_traffic`` the test split of simulation / traffic draw ``heldout_seed``
-    (:func:`heldout_overrides`)."""
+def load_split(run_dir: Path, which: str, stage: str, heldout_seed: int = 1,
+               overrides: Sequence[str] = ()) -> tuple[Run, list[SceneSample]]:
+    """The trained run (:func:`load_trained`, with the ``--set`` ``overrides``) and the windows of
+    ``stage``, for the tools that score a checkpoint outside Lightning's loops: ``train`` / ``val`` /
+    ``test`` as the run split them, ``heldout`` / ``heldout_traffic`` the test split of simulation /
+    traffic draw ``heldout_seed`` (:func:`heldout_overrides`)."""
     if stage not in (*STAGES, "train"):
         raise ValueError(f"stage {stage!r}; expected one of {(*STAGES, 'train')}")
     held_out = stage in HELDOUT_STAGES
-    overrides = heldout_overrides(load_run_config(run_dir), heldout_seed, stage) if held_out else []
-    run = load_trained(run_dir, which, overrides)
+    split_overrides = heldout_overrides(load_run_config(run_dir), heldout_seed, stage) if held_out else []
+    run = load_trained(run_dir, which, [*overrides, *split_overrides])
     split = "test" if held_out else stage
     run.datamodule.setup(split)
     return run, run.datamodule.samples[split]

@@ -486,6 +486,26 @@ Reading the N = 1 intentions from the class probabilities averaged over goal dra
 trajectory kept; test-time patch, not kept): 20 draws at σ = 1 gave vehicles 77.6 / 59.6 %
 (accuracy / balanced) and pedestrians 89.5 / 69.2 % against z = 0's 73.2 / 61.2 % and 91.5 /
 76.8 %; the 20 k-means centres of 200 draws at σ = 1.5, 59.2 / 45.1 % and 91.1 / 72.0 %.
+
+**Where the intention heads stand** (the main job of 19eb0a9, N = 1; ``python -m
+loki_exp.results.by_action outputs/main_job_19eb0a9 --stage val|heldout_traffic [--set
+model.vehicle_persistence_bias=0 --set model.pedestrian_persistence_bias=0]``, columns ``departs from
+reference`` and ``right when departing``; ``results/diagnosis/by_action_main_job_19eb0a9_*.csv``).
+Without the bias the heads depart from the last observed action on 24.2 / 19.8 % of the vehicles'
+frames (validation / traffic draw) and are right on 39.1 / 22.0 % of those; pedestrians 4.6 / 4.6 %,
+right on 55.2 / 14.3 %. Most departures are resting cars that the heads send off: cars last seen
+stopped, 49.5 / 36.2 % of their frames depart, right on 33.5 / 14.1 %. With the default biases the
+departures shrink to 1.6 / 1.9 % (right 69.5 / 48.6 %) for vehicles and 0.2 / 0.6 % (100 / 21.7 %)
+for pedestrians, so the reported intentions are persistence but for few frames, and balanced
+accuracy can only follow persistence's. Logit adjustment for the balanced score, logits + b ·
+one-hot(last) + α log w (w the training class weights ∝ π^−½, so α = 2 divides by the class prior;
+a test-time patch over b 0-16 and α 0-4 on a dump of the heads' logits, not kept), does not pass
+persistence on both splits: the traffic draw's best are vehicles 85.78 / 55.46 % (α = 4, b = 16)
+against 85.79 / 55.79 %, pedestrians 94.81 / 88.19 % against 95.13 / 88.64 %, while the held-out
+simulation already passes at the default (vehicles 84.87 / 54.77 % against 83.75 / 54.45 %;
+α = 2 changes it by 0.01-0.3 points). Balanced accuracy above persistence needs heads that foresee
+changes of action, which the decoder's rollout from the z = 0 goal does not carry (with the
+ground-truth goal the vehicle heads reach 87.3 %, above).
 """
 
 from __future__ import annotations
@@ -523,7 +543,7 @@ UNTRAINED_LOGIT = -1.0e4
 
 
 #: Fixed goals that ``goal_anchors`` can put among the N > 1 goals (:meth:`LokiModel.anchor_goals`).
-GOAL_ANCHORS = ("mode", "constant_velocity")
+GOAL_ANCHORS = ("mode", "constant_velocity", "stay")
 
 
 def untrained_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
@@ -1218,8 +1238,8 @@ class LokiModel(ForecastModel):
         sigma = self.truncation_sigma(num_samples, batch.agent_type)
         if num_samples == 1:
             return self.goal_proposal.sample(context, 1, sigma)
-        anchors = self.anchor_goals(context, cv_step, batch.t_fut)
-        free = num_samples - len(anchors)  # >= 0: at most two anchors, and N = 1 returned above
+        anchors = self.anchor_goals(context, cv_step, batch.t_fut)[:num_samples]  # N < F: the first N
+        free = num_samples - len(anchors)
         if free == 0:
             return anchors
         if self.goal_candidates is None or self.goal_candidates <= free:
@@ -1230,9 +1250,11 @@ class LokiModel(ForecastModel):
 
     def anchor_goals(self, context: Tensor, cv_step: Tensor, t_fut: int) -> Tensor:
         """[F, A, 2] the ``goal_anchors`` in the CVAE's units: ``mode`` the z = 0 goal (the N = 1
-        forecast's), ``constant_velocity`` the constant-velocity endpoint."""
+        forecast's), ``constant_velocity`` the constant-velocity endpoint, ``stay`` the last observed
+        position (an agent that does not move on)."""
         goals = {"mode": lambda: self.goal_proposal.sample(context, 1, sigma=0.0)[0],
-                 "constant_velocity": lambda: cv_step * t_fut - self._cv_goal(cv_step, t_fut)}
+                 "constant_velocity": lambda: cv_step * t_fut - self._cv_goal(cv_step, t_fut),
+                 "stay": lambda: -self._cv_goal(cv_step, t_fut)}
         return torch.stack([goals[name]() for name in self.goal_anchors]) if self.goal_anchors \
             else context.new_zeros(0, context.shape[0], 2)
 

@@ -8,6 +8,9 @@ persistence predicts), and gives each group's share of the type's gap to the ref
 diagnosis can say which agents a change should help. Intention figures count the frames
 :class:`~loki_exp.metrics.IntentionAccuracy` counts (every scored agent of the type); ADE figures the
 agents of the type's ADE category (pedestrians; vehicles that move, the tables' ``vehicle`` row).
+Where the model's intention departs from the last observed action, and how often it is right there,
+says whether its heads foresee changes of action or only persist: a head that persists everywhere
+matches persistence exactly, one that departs often and is right under half of those times loses.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from loki_exp.cli import add_out, print_table, run_command, run_parser
+from loki_exp.cli import add_out, add_set, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import Forecast, SceneBatch, SceneSample
 from loki_exp.evaluate import load_split
@@ -41,15 +44,24 @@ TYPES = (
 STAY_DISTANCE = 1.0
 
 
-def correct_intention_frames(forecast: Forecast, batch: SceneBatch, code: int,
-                             scored_class: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """Per agent [A]: the frames of type ``code`` whose intention the forecast's first sample gets
-    right, and the frames counted (:func:`~loki_exp.metrics.scored_intention_frames`); None for a
-    model without intention heads."""
+def intention_predictions(forecast: Forecast, batch: SceneBatch, code: int,
+                          scored_class: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """(class, counted) [A, T] each of the forecast's first sample for agents of type ``code``
+    (:func:`~loki_exp.metrics.scored_intention_frames`); None for a model without intention heads."""
     logits = forecast.vehicle_intent_logits if code == schema.VEHICLE else forecast.pedestrian_intent_logits
     if logits is None:
         return None
-    pred, frame = scored_intention_frames(logits[0], batch, code, scored_class)
+    return scored_intention_frames(logits[0], batch, code, scored_class)
+
+
+def correct_intention_frames(forecast: Forecast, batch: SceneBatch, code: int,
+                             scored_class: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Per agent [A]: the frames of type ``code`` whose intention the forecast's first sample gets
+    right, and the frames counted; None for a model without intention heads."""
+    predicted = intention_predictions(forecast, batch, code, scored_class)
+    if predicted is None:
+        return None
+    pred, frame = predicted
     return ((pred == batch.fut_intent) & frame).sum(1), frame.sum(1)
 
 
@@ -66,7 +78,8 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
                num_samples: int = 20) -> pd.DataFrame:
     """One row per scored agent: type, last observed action, whether its ADE is scored (its type's
-    category), both N = 1 ADEs, both predictors' correct intention frames out of its frames,
+    category), both N = 1 ADEs, both predictors' correct intention frames out of its frames, the
+    frames where the model's class is not the reference's and how many of those it gets right,
     whether the truth, the model and the reference end within :data:`STAY_DISTANCE` of the start,
     and the share of the model's ``num_samples`` forecasts that do (a calibrated model's share
     matches the truth's rate in every group: the N = 1 forecast of a bimodal future, stay or go,
@@ -88,17 +101,21 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                 continue
             observed = batch.obs_vehicle_action if code == schema.VEHICLE else batch.obs_pedestrian_action
             last = ConstantVelocity.persisted_action(observed, none)
-            counted = [correct_intention_frames(forecast, batch, code, scored_class) for forecast in forecasts]
-            if counted[0] is None:
+            predicted = [intention_predictions(forecast, batch, code, scored_class) for forecast in forecasts]
+            if predicted[0] is None:
                 raise ValueError(f"{type(model).__name__} predicts no intentions: nothing to split by action")
-            (correct_model, frames), (correct_reference, _) = counted
+            (model_class, frame), (reference_class, _) = predicted
+            right = [(c == batch.fut_intent) & frame for c in (model_class, reference_class)]
+            departs = (model_class != reference_class) & frame
             parts.append(pd.DataFrame({
                 "type": name,
                 "last_action": np.asarray(vocabulary)[last[agents].numpy()],
                 "ade_scored": batch.category[agents, schema.CATEGORIES.index(category)].numpy(),
                 "model_ade": ades[0][agents].numpy(), "reference_ade": ades[1][agents].numpy(),
-                "model_correct": correct_model[agents].numpy(), "reference_correct": correct_reference[agents].numpy(),
-                "frames": frames[agents].numpy(),
+                "model_correct": right[0].sum(1)[agents].numpy(), "reference_correct": right[1].sum(1)[agents].numpy(),
+                "frames": frame.sum(1)[agents].numpy(),
+                "model_departs": departs.sum(1)[agents].numpy(),
+                "model_departs_right": (departs & right[0]).sum(1)[agents].numpy(),
                 **{f"{who}_stays": (distance[agents] < STAY_DISTANCE).numpy()
                    for who, distance in zip(("truth", "model", "reference"), travel)},
                 "model_samples_stay": sampled_stay[agents].numpy(),
@@ -108,8 +125,9 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
 
 
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
-    """Per (type, last action) and per type (``all``): intention accuracy of both and the group's
-    share of the type's net frame difference; ADE of both over the ADE-scored agents, their ratio,
+    """Per (type, last action) and per type (``all``): intention accuracy of both, the group's
+    share of the type's net frame difference, the share of frames where the model's class departs
+    from the reference's and the model's accuracy on those; ADE of both over the ADE-scored agents, their ratio,
     and the group's share of the type's summed ADE difference; the fraction of agents that stay
     (truth, model, reference); and over the ADE-scored agents, how far ahead along the last observed
     step the endpoints lie on average (m; truth, model, reference)."""
@@ -120,7 +138,7 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
         ade_gap = (scored["model_ade"] - scored["reference_ade"]).sum()
         groups = [(action, group) for action, group in typed.groupby("last_action", sort=True)] + [("all", typed)]
         for action, group in groups:
-            frames = group["frames"].sum()
+            frames, departures = group["frames"].sum(), group["model_departs"].sum()
             ade = group[group["ade_scored"]]
             out.append({
                 "type": name, "last observed action": action, "agents": len(group), "frames": int(frames),
@@ -128,6 +146,8 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
                 "intent acc reference": group["reference_correct"].sum() / frames if frames else np.nan,
                 "share of frame gap": (group["model_correct"] - group["reference_correct"]).sum() / frame_gap
                 if frame_gap else np.nan,
+                "departs from reference": group["model_departs"].sum() / frames if frames else np.nan,
+                "right when departing": group["model_departs_right"].sum() / departures if departures else np.nan,
                 "ADE agents": len(ade),
                 "ADE model": ade["model_ade"].mean() if len(ade) else np.nan,
                 "ADE reference": ade["reference_ade"].mean() if len(ade) else np.nan,
@@ -142,10 +162,11 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def by_action(run_dir: Path, stage: str = "test", which: str = "best", k_vehicle: int = 1,
-              k_pedestrian: int = 5, num_samples: int = 20, heldout_seed: int = 1) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`)
-    against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
-    run, samples = load_split(run_dir, which, stage, heldout_seed)
+              k_pedestrian: int = 5, num_samples: int = 20, heldout_seed: int = 1,
+              overrides: Sequence[str] = ()) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`,
+    with ``overrides``) against ``ConstantVelocity(k_vehicle, k_pedestrian)``."""
+    run, samples = load_split(run_dir, which, stage, heldout_seed, overrides)
     rows = agent_rows(run.system.model, ConstantVelocity(k_vehicle, k_pedestrian), samples,
                       run.datamodule.collate, run.datamodule.eval_batch_size, num_samples)
     return summarise(rows)
@@ -156,11 +177,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--k-vehicle", type=int, default=1, help="velocities averaged by the reference (vehicles)")
     parser.add_argument("--k-pedestrian", type=int, default=5, help="(pedestrians)")
     parser.add_argument("--samples", type=int, default=20, help="forecasts per agent for the 'stays model samples' column")
-    args = add_out(parser).parse_args(argv)
+    args = add_out(add_set(parser)).parse_args(argv)
 
     def report() -> None:
         table = by_action(args.run_dir, args.stage, args.ckpt, args.k_vehicle, args.k_pedestrian, args.samples,
-                          args.heldout_seed)
+                          args.heldout_seed, args.overrides)
         print_table(table, args.out)
 
     return run_command(report)

@@ -30,7 +30,7 @@ import pandas as pd
 import torch
 from torch import Tensor
 
-from loki_exp.cli import add_out, print_table, run_command, run_parser
+from loki_exp.cli import add_out, add_set, print_table, run_command, run_parser
 from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, SceneSample
 from loki_exp.evaluate import load_split
@@ -104,10 +104,10 @@ def goal_rows(model: LokiModel, samples: Sequence[SceneSample], collate: Callabl
 
 
 def goal_bounds(run_dir: Path, stage: str = "val", which: str = "best", draws: int = 200,
-                batch_size: int = 8, heldout_seed: int = 1) -> pd.DataFrame:
-    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`;
-    seeded with the run's seed)."""
-    run, samples = load_split(run_dir, which, stage, heldout_seed)
+                batch_size: int = 8, heldout_seed: int = 1, overrides: Sequence[str] = ()) -> pd.DataFrame:
+    """The table for ``run_dir``'s checkpoint on ``stage`` (:func:`~loki_exp.evaluate.load_split`,
+    with ``overrides``; seeded with the run's seed)."""
+    run, samples = load_split(run_dir, which, stage, heldout_seed, overrides)
     model = run.system.model
     if not isinstance(model, LokiModel):
         raise ValueError(f"{run_dir}: goal_bounds decodes a LOKI model's goals; this run trained {type(model).__name__}")
@@ -120,9 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         run_help="a trained LOKI run's folder (with .hydra/ and checkpoints/)")
     parser.add_argument("--draws", type=int, default=200, help="M: goals drawn for the 'best of M draws' column")
     parser.add_argument("--batch-size", type=int, default=8, help="windows per batch (M graph copies each)")
-    args = add_out(parser).parse_args(argv)
+    args = add_out(add_set(parser)).parse_args(argv)
     return run_command(lambda: print_table(goal_bounds(args.run_dir, args.stage, args.ckpt, args.draws,
-                                                       args.batch_size, args.heldout_seed), args.out))
+                                                       args.batch_size, args.heldout_seed, args.overrides), args.out))
 
 
 if __name__ == "__main__":
