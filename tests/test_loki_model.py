@@ -351,10 +351,11 @@ def test_goal_candidates_decode_the_k_means_centres_of_the_candidate_goals():
         model(goal_candidates=0)
 
 
-def test_goal_anchors_put_the_mode_the_constant_velocity_endpoint_and_stay_among_the_n_goals():
+def test_goal_anchors_put_fixed_goals_first_among_the_n_goals():
     """goal_anchors: the N = 1 forecast is the first of the N = 20 (the same decode), the
     constant-velocity endpoint's goal the second, and the other 18 are k-means centres of the
-    candidates (the same draw as without anchors)."""
+    candidates (the same draw as without anchors); ``stay`` and ``half_constant_velocity`` end at
+    the last observed position and half-way to the constant-velocity endpoint."""
     anchors = ["mode", "constant_velocity"]
     net, batch, context, cv_step, goals, candidates = twenty_goals_and_their_candidates(goal_anchors=anchors)
     torch.testing.assert_close(goals[0], net.goal_proposal.sample(context, 1, 0.0)[0])
@@ -381,13 +382,15 @@ def test_goal_anchors_put_the_mode_the_constant_velocity_endpoint_and_stay_among
     three = model(goal_anchors=["mode", "constant_velocity", "stay"])
     torch.testing.assert_close(three.sample_goals(batch, context, 2, cv_step),
                                both.sample_goals(batch, context, 2, cv_step))
-    # stay: the endpoint is the last observed position, with and without goal_relative_to_cv
+    # stay: the endpoint is the last observed position; half_constant_velocity: half-way to the
+    # constant-velocity endpoint; with and without goal_relative_to_cv
     for relative in (True, False):
-        staying = model(goal_relative_to_cv=relative, goal_anchors=["stay"])
-        frame, cv_step = staying.frames(batch)
-        goal = staying.sample_goals(batch, context, 20, cv_step)[:1]
-        torch.testing.assert_close(staying.goal_endpoints(batch, goal, frame, cv_step)[0], batch.last_obs_pos,
-                                   atol=1e-4, rtol=0)
+        along = model(goal_relative_to_cv=relative, goal_anchors=["stay", "half_constant_velocity"])
+        frame, cv_step = along.frames(batch)
+        endpoints = along.goal_endpoints(batch, along.sample_goals(batch, context, 20, cv_step)[:2], frame, cv_step)
+        torch.testing.assert_close(endpoints[0], batch.last_obs_pos, atol=1e-4, rtol=0)
+        half_way = (batch.last_obs_pos + model_constant_velocity(along, batch)[:, -1]) / 2
+        torch.testing.assert_close(endpoints[1], half_way, atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="goal_anchors"):
         model(goal_anchors=["mode", "mode"])
     with pytest.raises(ValueError, match="goal_anchors"):

@@ -27,7 +27,7 @@ pedestrian_goal_teacher_forcing: null  # pedestrians' own fraction (null: goal_t
 sigma_single: 0.0  # truncation trick: z ~ N(0, 0) for N = 1
 sigma_multi: 1.5  # z ~ N(0, 1.5²) for N > 1, chosen on validation with goal_candidates (docstring); the paper's 1.1
 goal_candidates: 200  # N > 1: the N k-means centres of M = 200 draws (goal_selection; docstring); null = N draws (the paper)
-goal_anchors: [mode, constant_velocity]  # N > 1: the first goals of the N, the rest k-means centres (mode: the z = 0 goal, so the N = 1 forecast is among them; constant_velocity: its endpoint; stay: the last observed position); chosen on validation and a traffic draw, models.loki docstring; [] = every goal from the candidates
+goal_anchors: [mode, constant_velocity, half_constant_velocity, stay]  # N > 1: the first goals of the N, the rest k-means centres (mode: the z = 0 goal, so the N = 1 forecast is among them; constant_velocity: its endpoint; half_constant_velocity: half its displacement; stay: the last observed position); chosen on validation and a traffic draw, models.loki docstring; [] = every goal from the candidates
 pedestrian_sigma_multi: 2.0  # pedestrians' sigma for N > 1 (null: sigma_multi); 2.0 chosen on validation over 1.5 and 2.5 at alpha_kl 4 (docstring)
 vehicle_scale: 1.0  # metres per model unit for vehicles (inputs, goals, velocities, edge features)
 pedestrian_scale: 0.25  # and for pedestrians (their steps are ~8x shorter)

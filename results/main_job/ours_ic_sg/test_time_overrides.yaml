@@ -1,2 +1,2 @@
 - threads=1
-- +model.goal_anchors=[mode,constant_velocity]
+- +model.goal_anchors=[mode,constant_velocity,half_constant_velocity,stay]

@@ -162,9 +162,26 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   checkpoint, validation, ``results/probes/goal_candidates/``) M = 500 / 1000 gave all agents
   0.513 / 0.514 m against 0.514 m (pedestrians 0.246 / 0.248 against 0.252 m, vehicles 1.058 /
   1.051 against 1.062 m) for 2.5 / 5 x the goal decoder's work: M stays 200.
-* **Anchors among the N = 20 goals** (``goal_anchors: [mode, constant_velocity]``; paper: none):
-  the N goals are the z = 0 goal (so the N = 1 forecast is one of the N = 20), the constant-velocity
-  endpoint, and N − 2 k-means centres of the candidates. Why: the pedestrians' endpoints pile up
+* **Anchors among the N = 20 goals** (``goal_anchors: [mode, constant_velocity,
+  half_constant_velocity, stay]``; paper: none): the N goals are the z = 0 goal (so the N = 1
+  forecast is one of the N = 20), the constant-velocity endpoint, half its displacement, the last
+  observed position, and N − 4 k-means centres of the candidates. The first two came first (the
+  figures below); the last two followed, because the agents that slow down or stop (a car closing
+  on a queue or a red light, a pedestrian at a crossing) end far short of constant velocity, where
+  the candidates are as thin as near it. Their measurement: pedestrians' and vehicles' N = 20
+  minADE against the two-anchor set, on the same draws (a diagnosis script decoding both
+  sets, not committed), the main job's checkpoint and the probes of seeds 1-3 at the pedestrians'
+  goal base, validation and a sixth (seeds) or third (main job) of the traffic draw's windows:
+  adding ``stay`` alone, pedestrians −0.6 % (validation, range −1.5 to +0.2) and −0.9 % (traffic
+  draw, −1.7 to +0.1), vehicles −0.8 % (−0.9 to −0.7) and −2.0 % (−3.3 to −0.3); adding both,
+  pedestrians −0.1 % (−1.5 to +0.8) and −0.6 % (−1.2 to +0.7), vehicles **−2.7 %** (−3.6 to −1.2)
+  and **−3.0 %** (−5.1 to −0.5), better for vehicles in all eight. The mean over both types picks
+  both (−1.6 against −1.1 %); scored with ``evaluate --stage val`` (four against two anchors, the
+  four checkpoints; ``results/probes/goal_anchors/``): vehicles −6.1 / −4.1 / −2.6 / −0.4 %,
+  pedestrians −0.1 / +0.2 / +0.2 / +0.2 %; a quarter-turn of the constant-velocity displacement to either side
+  (pedestrians at corners), 0.75 / 1.25 of it, and the point between the first two anchors gave
+  −2.2 / +0.8 / −0.4 % on validation's pedestrians (main job), the quarter-turns −0.1 % on the
+  traffic draw, and were left out. The first two anchors came from the pedestrians' endpoints, which pile up
   near constant velocity more than the σ_ped = 2 candidates do (66 % of validation pedestrians end
   within 0.5 m of it, below), and k-means spends its centres by the candidates' spread; anchors put
   two forecasts where the truth is densest. Test-time (``python -m loki_exp.evaluate RUN --stage
@@ -543,7 +560,7 @@ UNTRAINED_LOGIT = -1.0e4
 
 
 #: Fixed goals that ``goal_anchors`` can put among the N > 1 goals (:meth:`LokiModel.anchor_goals`).
-GOAL_ANCHORS = ("mode", "constant_velocity", "stay")
+GOAL_ANCHORS = ("mode", "constant_velocity", "half_constant_velocity", "stay")
 
 
 def untrained_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
@@ -1250,11 +1267,13 @@ class LokiModel(ForecastModel):
 
     def anchor_goals(self, context: Tensor, cv_step: Tensor, t_fut: int) -> Tensor:
         """[F, A, 2] the ``goal_anchors`` in the CVAE's units: ``mode`` the z = 0 goal (the N = 1
-        forecast's), ``constant_velocity`` the constant-velocity endpoint, ``stay`` the last observed
-        position (an agent that does not move on)."""
+        forecast's), ``constant_velocity`` the constant-velocity endpoint, ``half_constant_velocity``
+        half its displacement (an agent that slows down or stops on the way), ``stay`` the last
+        observed position (one that does not move on)."""
+        along = lambda fraction: fraction * cv_step * t_fut - self._cv_goal(cv_step, t_fut)
         goals = {"mode": lambda: self.goal_proposal.sample(context, 1, sigma=0.0)[0],
-                 "constant_velocity": lambda: cv_step * t_fut - self._cv_goal(cv_step, t_fut),
-                 "stay": lambda: -self._cv_goal(cv_step, t_fut)}
+                 "constant_velocity": lambda: along(1.0), "half_constant_velocity": lambda: along(0.5),
+                 "stay": lambda: along(0.0)}
         return torch.stack([goals[name]() for name in self.goal_anchors]) if self.goal_anchors \
             else context.new_zeros(0, context.shape[0], 2)
 

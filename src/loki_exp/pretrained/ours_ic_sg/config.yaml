@@ -85,6 +85,8 @@ model:
   goal_anchors:
   - mode
   - constant_velocity
+  - half_constant_velocity
+  - stay
 windows:
   obs_len: 15
   pred_len: 25
