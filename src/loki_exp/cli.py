@@ -49,8 +49,9 @@ def run_parser(prog: str, doc: str, run_help: str = "a trained run's folder (wit
 
 
 def add_set(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """``--set KEY=VALUE`` (repeatable): a config change before the run is rebuilt, as
-    ``evaluate --set`` (a test-time setting such as the persistence bias, measured without retraining)."""
+    """``--set KEY=VALUE`` (repeatable): a config change before the run is rebuilt, for ``evaluate``
+    and the diagnosis tools (a test-time setting such as the persistence bias, measured without
+    retraining)."""
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="change a config value of the run before rebuilding it (repeatable), "
                              "e.g. model.vehicle_persistence_bias=0")

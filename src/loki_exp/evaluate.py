@@ -60,7 +60,7 @@ from rich.console import Console
 from loki_exp import runtime
 from loki_exp.callbacks import summary_table
 from loki_exp.data.batch import SceneSample
-from loki_exp.cli import STAGES, run_command
+from loki_exp.cli import STAGES, add_set, run_command
 from loki_exp.pipeline import Run, build_run, check_checkpoint, load_checkpoint
 from loki_exp.run_record import metrics_record, update_metrics_file, write_run_record
 
@@ -297,8 +297,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "heldout_traffic: fresh traffic on the run's own networks)")
     parser.add_argument("--heldout-seed", type=int, default=1,
                         help="simulation (heldout) or traffic-draw (heldout_traffic) seed (default 1)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="change a config value before rebuilding (repeatable), e.g. model.sigma_sample=1.5")
+    add_set(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="metrics file (default: RUN_DIR/metrics.json for a plain test, else RUN_DIR/evaluations/)")
     parser.add_argument("--record", action="store_true",
