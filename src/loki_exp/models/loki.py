@@ -559,8 +559,10 @@ NUM_SIGNAL_FLAGS = len(schema.SIGNAL_COLUMNS)  # 5, with traffic_light_input (be
 UNTRAINED_LOGIT = -1.0e4
 
 
+#: The anchors on the constant-velocity path: the share of its displacement their endpoint lies at.
+ANCHORS_ALONG_CONSTANT_VELOCITY = {"constant_velocity": 1.0, "half_constant_velocity": 0.5, "stay": 0.0}
 #: Fixed goals that ``goal_anchors`` can put among the N > 1 goals (:meth:`LokiModel.anchor_goals`).
-GOAL_ANCHORS = ("mode", "constant_velocity", "half_constant_velocity", "stay")
+GOAL_ANCHORS = ("mode", *ANCHORS_ALONG_CONSTANT_VELOCITY)
 
 
 def untrained_intent_mask(num_classes: int, scored: Sequence[int]) -> Tensor:
@@ -1255,7 +1257,8 @@ class LokiModel(ForecastModel):
         sigma = self.truncation_sigma(num_samples, batch.agent_type)
         if num_samples == 1:
             return self.goal_proposal.sample(context, 1, sigma)
-        anchors = self.anchor_goals(context, cv_step, batch.t_fut)[:num_samples]  # N < F: the first N
+        # N < F: the first N anchors
+        anchors = self.anchor_goals(context, cv_step, batch.t_fut, self.goal_anchors[:num_samples])
         free = num_samples - len(anchors)
         if free == 0:
             return anchors
@@ -1265,17 +1268,17 @@ class LokiModel(ForecastModel):
             chosen = kmeans_goals(self.goal_proposal.sample(context, self.goal_candidates, sigma), free)
         return torch.cat([anchors, chosen])
 
-    def anchor_goals(self, context: Tensor, cv_step: Tensor, t_fut: int) -> Tensor:
-        """[F, A, 2] the ``goal_anchors`` in the CVAE's units: ``mode`` the z = 0 goal (the N = 1
+    def anchor_goals(self, context: Tensor, cv_step: Tensor, t_fut: int, names: Sequence[str]) -> Tensor:
+        """[F, A, 2] the anchors ``names`` in the CVAE's units: ``mode`` the z = 0 goal (the N = 1
         forecast's), ``constant_velocity`` the constant-velocity endpoint, ``half_constant_velocity``
         half its displacement (an agent that slows down or stops on the way), ``stay`` the last
         observed position (one that does not move on)."""
-        along = lambda fraction: fraction * cv_step * t_fut - self._cv_goal(cv_step, t_fut)
-        goals = {"mode": lambda: self.goal_proposal.sample(context, 1, sigma=0.0)[0],
-                 "constant_velocity": lambda: along(1.0), "half_constant_velocity": lambda: along(0.5),
-                 "stay": lambda: along(0.0)}
-        return torch.stack([goals[name]() for name in self.goal_anchors]) if self.goal_anchors \
-            else context.new_zeros(0, context.shape[0], 2)
+        if not names:
+            return context.new_zeros(0, context.shape[0], 2)
+        cv_goal = self._cv_goal(cv_step, t_fut)
+        return torch.stack([self.goal_proposal.sample(context, 1, sigma=0.0)[0] if name == "mode"
+                            else ANCHORS_ALONG_CONSTANT_VELOCITY[name] * cv_step * t_fut - cv_goal
+                            for name in names])
 
     @torch.no_grad()
     def predict(self, batch: SceneBatch, num_samples: int) -> Forecast:
