@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -16,7 +17,7 @@ from loki_exp.data.batch import Forecast, SceneBatch, collate_scenes
 from loki_exp.models.base import ForecastModel
 from loki_exp.evaluate import load_split
 from loki_exp.models.cv import ConstantVelocity
-from loki_exp.results.by_action import agent_rows, main, summarise
+from loki_exp.results.by_action import agent_rows, endpoint_error_parts, main, summarise
 from predict_support import finish_tiny_run
 from scenes import make_scene
 
@@ -44,6 +45,8 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     assert np.allclose(rows["model_ade"], 5.0)
     assert not rows["truth_stays"].any() and not rows["reference_stays"].any()  # everyone walks or drives >= 4 m
     assert (rows["model_samples_stay"] == 0.0).all()  # every sample is the truth shifted by 5 m
+    # the (3, 4) m shift, split along and across each agent's last step: 3-4-5 in some rotation
+    assert np.allclose(rows["model_along_error"] ** 2 + rows["model_across_error"] ** 2, 25.0, rtol=1e-4)
     # the reference extrapolates a vehicle's last step (k = 1): its endpoint lies 25 steps of that
     # length ahead (rows come per batch and type, so compare the sorted values)
     batch = collate(samples)
@@ -74,6 +77,19 @@ def test_groups_by_last_action_with_known_accuracies_and_errors():
     assert table.loc[[("vehicle", a) for a in turning], "share of frame gap"].sum() == pytest.approx(1.0)
 
 
+def test_endpoint_error_splits_along_and_across_the_last_step():
+    # agent 0 last stepped along +x, agent 1 along +y, agent 2's last frame is not annotated
+    batch = SimpleNamespace(obs_vel=torch.tensor([[[0.0, 0.0], [2.0, 0.0]], [[0.0, 0.0], [0.0, 5.0]],
+                                                  [[0.0, 0.0], [1.0, 1.0]]]),
+                            fut_pos=torch.tensor([[[0.0, 0.0], [10.0, 0.0]], [[0.0, 0.0], [0.0, 10.0]],
+                                                  [[0.0, 0.0], [0.0, 0.0]]]),
+                            fut_valid=torch.tensor([[True, True], [True, True], [True, False]]))
+    end = torch.tensor([[7.0, 4.0], [3.0, 14.0], [5.0, 5.0]])  # errors (-3, 4), (3, 4), unknown
+    along, across = endpoint_error_parts(end, batch)
+    assert torch.allclose(along[:2], torch.tensor([3.0, 4.0])) and torch.allclose(across[:2], torch.tensor([4.0, 3.0]))
+    assert along[2].isnan() and across[2].isnan()
+
+
 def test_summary_of_hand_made_rows():
     rows = pd.DataFrame({
         "type": ["vehicle"] * 3, "last_action": ["Stopped", "Stopped", "Moving"],
@@ -84,6 +100,8 @@ def test_summary_of_hand_made_rows():
         "truth_stays": [True, True, False], "model_stays": [False, True, False], "reference_stays": [True, True, True],
         "model_samples_stay": [0.5, 0.1, 0.0],
         "truth_ahead": [0.0, 7.0, 30.0], "model_ahead": [2.0, 7.0, 40.0], "reference_ahead": [1.0, 7.0, 36.0],
+        "model_along_error": [2.0, 0.0, 10.0], "model_across_error": [0.5, 0.0, np.nan],
+        "reference_along_error": [1.0, 0.0, 6.0], "reference_across_error": [0.0, 0.0, 1.0],
     })
     table = summarise(rows).set_index("last observed action")
     assert table.loc["Stopped", "intent acc model"] == 0.25 and table.loc["Stopped", "intent acc reference"] == 1.0
@@ -99,6 +117,9 @@ def test_summary_of_hand_made_rows():
     assert table.loc["all", "stays model samples"] == pytest.approx(0.2)
     assert table.loc["Stopped", ["ahead truth", "ahead model", "ahead reference"]].tolist() == [0.0, 2.0, 1.0]
     assert table.loc["all", "ahead model"] == pytest.approx(21.0)  # the scored agents only: (2 + 40) / 2
+    assert table.loc["all", ["end error along model", "end error along reference"]].tolist() == [6.0, 3.5]
+    assert table.loc["all", "end error across model"] == 0.5  # the unannotated endpoint left out
+    assert table.loc["Moving", "end error across reference"] == 1.0
 
 
 def test_the_cli_reproduces_the_runs_own_test_figures(tmp_path: Path):

@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from loki_exp.callbacks import EpochSeed
-from loki_exp.data.datamodule import SceneDataModule
+from loki_exp.data.datamodule import EpochSeededSampler, SceneDataModule, StepShard
 from loki_exp.system import ForecastSystem
 from scenes import make_batch
 from tiny_model import RandomScenes, TinyModel
@@ -177,3 +177,42 @@ def test_data_parallel_processes_split_each_step_and_score_each_window_once() ->
     dm.trainer = DataParallelTrainer(3, 0)
     with pytest.raises(ValueError, match="batch_size=4 scenes per step cannot be split over 3"):
         dm.train_dataloader()
+
+
+
+def test_step_shards_deal_each_step_with_near_equal_agents() -> None:
+    sizes = [9, 1, 5, 5, 2, 8, 3, 3, 4]  # agents of each window
+    shards = [StepShard(EpochSeededSampler(9, seed=0), sizes, batch_size=6, num_replicas=2, rank=r) for r in (0, 1)]
+    # By hand: largest first to the process with fewer agents and room left: 9 -> 0, 8 -> 1, 5 -> 1,
+    # 5 -> 0, 2 -> 1 (now full), 1 -> 0: 15 agents each, in the step's order.
+    assert shards[0].deal([0, 1, 2, 3, 4, 5]) == [[0, 1, 3], [2, 4, 5]]
+    assert shards[0].deal([7]) == [[7], [7]]  # a last step shorter than the processes is padded
+    for epoch in (0, 3):
+        order = EpochSeededSampler(9, seed=0)
+        order.set_epoch(epoch)
+        steps = [list(order)[i:i + 6] for i in (0, 6)]
+        for shard in shards:
+            shard.set_epoch(epoch)
+        dealt = [list(shard) for shard in shards]
+        assert [len(d) for d in dealt] == [len(shard) for shard in shards] == [5, 4]
+        first = [d[:3] for d in dealt]
+        assert sorted(first[0] + first[1]) == sorted(steps[0])  # a step's scenes: the single process's
+        assert sorted(dealt[0][3:] + dealt[1][3:]) == sorted(steps[1])
+        loads = [sum(sizes[i] for i in f) for f in first]
+        assert abs(loads[0] - loads[1]) <= max(sizes)
+
+
+def test_data_parallel_training_loaders_see_each_step_of_a_single_process() -> None:
+    dm = SceneDataModule(RandomScenes(num_train=12, num_val=2, num_test=2), batch_size=4)
+    dm.setup()
+    dm.trainer = DataParallelTrainer(1, 0)
+    order = list(dm.train_dataloader().sampler)
+    single = [sorted(order[i:i + 4]) for i in range(0, 12, 4)]
+    halves = []
+    for rank in (0, 1):
+        dm.trainer = DataParallelTrainer(2, rank)
+        loader = dm.train_dataloader()
+        assert isinstance(loader.sampler, StepShard)
+        dealt = list(loader.sampler)
+        halves.append([dealt[i:i + 2] for i in range(0, 6, 2)])
+    assert [sorted(a + b) for a, b in zip(*halves)] == single

@@ -86,12 +86,60 @@ class EvaluationShard(DistributedSampler):
         return len(self._indices())
 
 
+class StepShard(DistributedSampler):
+    """One process's share of every optimiser step under data parallelism: the epoch order of
+    ``order`` (an :class:`EpochSeededSampler`) is cut into steps of ``batch_size`` draws, and each
+    step's draws are dealt so that the W processes get equal counts and near-equal agents.
+
+    Why not Lightning's wrapper: it shuffles the sampler's draws again before dealing every W-th, so
+    a step's scenes were not the ones a single process batches, and a step waits for the process
+    dealt more agents (a step's time grows with its agents; dealt at random, the larger half of a
+    training step held 5 % more agents than the mean half, 10 % at the 90th percentile). Here, per
+    step, the draws go largest first to the process with fewest agents so far that still has room
+    (the greedy rule for two equal bins). A last step with fewer draws than processes is padded by
+    repeating its draws, so every process makes as many steps (a DDP step waits for all of them).
+    Being a ``DistributedSampler``, Lightning keeps it.
+    """
+
+    def __init__(self, order: EpochSeededSampler, sizes: Sequence[int], batch_size: int,
+                 num_replicas: int, rank: int) -> None:
+        super().__init__(range(len(sizes)), num_replicas=num_replicas, rank=rank, shuffle=False)
+        self.order, self.sizes, self.batch_size = order, list(sizes), batch_size
+
+    def set_epoch(self, epoch: int) -> None:
+        super().set_epoch(epoch)
+        self.order.set_epoch(epoch)
+
+    def deal(self, step: Sequence[int]) -> list[list[int]]:
+        """Each process's draws of one step, in the step's order."""
+        step = list(step)
+        while len(step) < self.num_replicas:
+            step += step[: self.num_replicas - len(step)]
+        room = [len(step) // self.num_replicas + (r < len(step) % self.num_replicas) for r in range(self.num_replicas)]
+        load, dealt = [0] * self.num_replicas, [[] for _ in range(self.num_replicas)]
+        for position in sorted(range(len(step)), key=lambda i: -self.sizes[step[i]]):
+            target = min((r for r in range(self.num_replicas) if len(dealt[r]) < room[r]), key=lambda r: load[r])
+            dealt[target].append(position)
+            load[target] += self.sizes[step[position]]
+        return [[step[i] for i in sorted(positions)] for positions in dealt]
+
+    def __iter__(self):
+        draws = list(self.order)
+        for start in range(0, len(draws), self.batch_size):
+            yield from self.deal(draws[start:start + self.batch_size])[self.rank]
+
+    def __len__(self) -> int:
+        full, rest = divmod(len(self.order), self.batch_size)
+        last = max(rest, self.num_replicas) if rest else 0
+        return full * (self.batch_size // self.num_replicas) + last // self.num_replicas + (self.rank < last % self.num_replicas)
+
+
 class SceneDataModule(L.LightningDataModule):
     """Batches scenes of a :class:`SampleSource`; ``batch_size`` counts the scenes of one optimiser
     step (paper: 32), over all processes of a data-parallel run (``trainer=ddp``, ``ddp_cpu``): each
-    of W processes batches ``batch_size / W`` of them, and Lightning's wrapper of the training
-    sampler deals each process every W-th draw of the same epoch order, so a step sees the scenes a
-    single process would batch. ``eval_batch_size`` is per process (it changes no number).
+    of W processes batches ``batch_size / W`` of them, dealt from the scenes a single process would
+    batch for that step, with near-equal agents (:class:`StepShard`). ``eval_batch_size`` is per
+    process (it changes no number).
 
     ``mirror``: training draws from every window and its mirror image (:mod:`loki_exp.data.augment`),
     as many windows per epoch as without it.
@@ -177,6 +225,9 @@ class SceneDataModule(L.LightningDataModule):
             if self.oversample:
                 weights = torch.tensor([s.oversample_weight for s in samples], dtype=torch.double)
             sampler = EpochSeededSampler(len(samples), self.seed, weights, draws)
+            if processes > 1:
+                sampler = StepShard(sampler, [s.num_agents for s in samples], self.batch_size, processes,
+                                    trainer.global_rank)
             sampler.set_epoch(trainer.current_epoch if trainer is not None else 0)  # a resumed run's epoch
         return DataLoader(
             samples,

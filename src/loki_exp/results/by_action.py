@@ -74,6 +74,19 @@ def along_last_step(displacement: torch.Tensor, batch: SceneBatch) -> torch.Tens
     return (displacement * heading).sum(-1)
 
 
+def endpoint_error_parts(end: torch.Tensor, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
+    """[A] each, the distance of a forecast's endpoint ``end`` [A, 2] from the truth's along the
+    agent's last observed step and across it (NaN where the last future frame is not annotated):
+    whether a group's endpoint error is one of progress (speed: braking, queues, lights) or of
+    direction (turns, lane changes)."""
+    error = end - batch.fut_pos[:, -1]
+    along = along_last_step(error, batch)
+    across = (error.pow(2).sum(-1) - along.pow(2)).clamp_min(0.0).sqrt()
+    known = batch.fut_valid[:, -1]
+    nan = torch.full_like(along, float("nan"))
+    return torch.where(known, along.abs(), nan), torch.where(known, across, nan)
+
+
 def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence[SceneSample],
                collate: Callable[[list[SceneSample]], SceneBatch], batch_size: int,
                num_samples: int = 20) -> pd.DataFrame:
@@ -95,6 +108,7 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
         ends = [path[:, -1] - batch.last_obs_pos for path in (batch.fut_pos, *(f.traj[0] for f in forecasts))]
         travel = [end.norm(dim=-1) for end in ends]
         ahead = [along_last_step(end, batch) for end in ends]
+        error_parts = [endpoint_error_parts(f.traj[0][:, -1], batch) for f in forecasts]
         for name, code, vocabulary, none, scored_class, category in TYPES:
             agents = scored_agents(batch) & (batch.agent_type == code)
             if not agents.any():
@@ -120,6 +134,8 @@ def agent_rows(model: ForecastModel, reference: ForecastModel, samples: Sequence
                    for who, distance in zip(("truth", "model", "reference"), travel)},
                 "model_samples_stay": sampled_stay[agents].numpy(),
                 **{f"{who}_ahead": along[agents].numpy() for who, along in zip(("truth", "model", "reference"), ahead)},
+                **{f"{who}_{part}_error": error[agents].numpy() for who, parts_of in zip(("model", "reference"), error_parts)
+                   for part, error in zip(("along", "across"), parts_of)},
             }))
     return pd.concat(parts, ignore_index=True)
 
@@ -130,7 +146,8 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     from the reference's and the model's accuracy on those; ADE of both over the ADE-scored agents, their ratio,
     and the group's share of the type's summed ADE difference; the fraction of agents that stay
     (truth, model, reference); and over the ADE-scored agents, how far ahead along the last observed
-    step the endpoints lie on average (m; truth, model, reference)."""
+    step the endpoints lie on average (m; truth, model, reference) and the mean endpoint error along
+    and across that step (m; model, reference; agents with an annotated last frame)."""
     out = []
     for name, typed in rows.groupby("type", sort=False):
         frame_gap = (typed["model_correct"] - typed["reference_correct"]).sum()
@@ -157,6 +174,8 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
                 "stays model samples": group["model_samples_stay"].mean(),
                 **{f"ahead {who}": ade[f"{who}_ahead"].mean() if len(ade) else np.nan
                    for who in ("truth", "model", "reference")},
+                **{f"end error {part} {who}": ade[f"{who}_{part}_error"].mean() if len(ade) else np.nan
+                   for part in ("along", "across") for who in ("model", "reference")},
             })
     return pd.DataFrame(out)
 
