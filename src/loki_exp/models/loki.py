@@ -211,6 +211,22 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   The distribution is not the whole bound, though: its 20 centres under-cover the truth's peak at
   constant velocity, and anchoring two goals there (above) takes validation's pedestrians from
   0.53 to 0.48 x the reference (the main job's checkpoint, 0.260 → 0.236 m).
+* **Why vehicles' N = 1 stays near 0.9x constant velocity off validation**: the error is progress,
+  not direction. On the traffic draw (``by_action --stage heldout_traffic``, the main job,
+  ``results/diagnosis/``) the vehicles' mean endpoint error along their last observed step is
+  7.47 m against the reference's 7.78 m (−4 %) and across it 3.30 against 4.03 m (−18 %); for the
+  cars last seen moving, three in four of them, 7.84 against 8.11 m along and 2.36 against 2.31 m
+  across. On validation the same cars' along error is 5.12 against 7.80 m (−34 %): its six
+  scenarios are easier on progress than the traffic draw's 58 or test's 13 (N = 1 vehicles 0.78 x
+  the reference on validation, 0.92 / 0.90 x there). How far a car gets in 5 s depends on lights
+  and queues ahead that its own 3 s do not show. A diagnosis script (not committed; a third of the traffic draw's windows, 1,148 moving cars
+  with a known endpoint) put a leader's gap and relative speed (the nearest agent ahead within 3 m of
+  the car's line at the last observed frame) next to the model's own departure from constant
+  velocity. As a linear fit of the truth's along-track departure, in-sample, the leader features
+  add R² 0.22 → 0.28, and the mean absolute residual drops only 7.69 → 7.62 m. So a leader input
+  would not buy the 6 % that issue 9's 0.85x needs. Cars within 20 m of a leader (780 of the
+  1,148) are where the model loses to the reference: 6.16 against 6.03 m along error at 0-10 m,
+  8.80 against 7.61 m at 10-20 m; beyond 20 m it wins (8.30 against 10.48 m at 20-40 m).
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout
