@@ -217,7 +217,7 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   7.47 m against the reference's 7.78 m (−4 %) and across it 3.30 against 4.03 m (−18 %); for the
   cars last seen moving, three in four of them, 7.84 against 8.11 m along and 2.36 against 2.31 m
   across. On validation the same cars' along error is 5.12 against 7.80 m (−34 %): its six
-  scenarios are easier on progress than the traffic draw's 58 or test's 13 (N = 1 vehicles 0.78 x
+  scenarios are easier on progress than the traffic draw's 58 or test's 13 (N = 1 vehicles 0.79 x
   the reference on validation, 0.92 / 0.90 x there). How far a car gets in 5 s depends on lights
   and queues ahead that its own 3 s do not show. A diagnosis script (not committed; a third of the traffic draw's windows, 1,148 moving cars
   with a known endpoint) put a leader's gap and relative speed (the nearest agent ahead within 3 m of
