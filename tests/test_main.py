@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import resource
 import os
 import shutil
 import subprocess
@@ -353,10 +354,17 @@ def test_two_process_ddp_counts_every_target_once(tmp_path: Path) -> None:
     where a padding sampler would score a window twice."""
     counts = {}
     for name, trainer in (("one", ()), ("two", ("trainer=ddp_cpu",))):
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
         run_in_process(SEARCHPATH, "+experiment=tiny_a", *trainer, "trainer.max_epochs=1", "data.source.num_val=5",
                        "data.source.num_test=3", f"hydra.run.dir={tmp_path / name}")
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         metrics = json.loads((tmp_path / name / "metrics.json").read_text())
         counts[name] = (metrics["val/N1/count/all"], metrics["test/N1/count/all"])
+        # the run's CPU counts its spawned workers' (all of them started after the run's clock)
+        workers_cpu = (after.ru_utime + after.ru_stime) - (children.ru_utime + children.ru_stime)
+        assert metrics["cost/cpu_s"] >= workers_cpu - 0.1
+        if trainer:
+            assert workers_cpu > 1.0  # two fits' and two tests' processes ran
     assert counts["two"] == counts["one"] and counts["one"][0] > counts["one"][1] > 0
 
 

@@ -25,7 +25,7 @@ from rich.table import Table
 from loki_exp.data.batch import SceneBatch
 from loki_exp.metric_keys import best_of_names, metric_key, sample_settings
 from loki_exp.metrics import GROUPS
-from loki_exp.run_record import RunClock, machine, write_run_record
+from loki_exp.run_record import RunClock, machine, update_metrics_file, write_run_record
 from loki_exp.viz import plot_scene
 
 log = logging.getLogger(__name__)
@@ -65,6 +65,17 @@ class MetricsJsonWriter(Callback):
 
     def on_test_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self.write(trainer, pl_module)
+
+    def record_cost(self) -> None:
+        """The run's wall, CPU and peak memory again, measured in the launching process once every
+        stage has returned. Why: a spawning strategy (``trainer=ddp_cpu``) writes the record in its
+        rank-0 worker, whose own usage is one process of one stage (the main job's ``cost/cpu_s``
+        read 44.1 s for 771 s of two busy processes); here the workers are joined, so their usage
+        counts (``cost/threads`` stays the workers')."""
+        if self.path.is_file():
+            cost = self.clock.record()
+            cost.pop("cost/threads")
+            update_metrics_file(self.path, cost)
 
 
 def summary_table(results: dict[str, Any], stage: str = "test") -> Table:

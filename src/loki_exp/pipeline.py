@@ -285,6 +285,9 @@ def train(cfg: DictConfig) -> float | None:
             ckpt = cfg.ckpt_path
         log.info("testing checkpoint %s", ckpt or "<final weights>")
         trainer.test(run.system, datamodule=run.datamodule, ckpt_path=ckpt, verbose=False, weights_only=True)
+    for writer in run.callbacks:
+        if isinstance(writer, MetricsJsonWriter):
+            writer.record_cost()
     callback = trainer.checkpoint_callback
     score = getattr(callback, "best_model_score", None) if callback is not None else None
     if score is None:

@@ -54,9 +54,10 @@ def checkpoint_info(trainer: L.Trainer, run_dir: Path) -> CheckpointInfo | None:
 
 
 class RunClock:
-    """Wall and CPU seconds (this process and its finished children: data workers) since it was made,
-    the process's peak resident memory so far (a sweep's jobs share one process, so this is a
-    peak over the jobs run until then), and the torch thread count (``threads: auto`` picks it at the
+    """Wall and CPU seconds (this process and its finished children: data workers, DDP workers) since
+    it was made, the peak resident memory so far of the process or of its largest finished child (a
+    sweep's jobs share one process, so this is a peak over the jobs run until then), and the torch
+    thread count (``threads: auto`` picks it at the
     start of a run: the cost and the last bits of the numbers depend on it)."""
 
     def __init__(self) -> None:
@@ -68,7 +69,8 @@ class RunClock:
         return sum(u.ru_utime + u.ru_stime for u in usage)
 
     def record(self) -> dict[str, float]:
-        peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kilobytes on Linux
+        # kilobytes on Linux; the children's figure is the largest finished child's (a DDP worker)
+        peak_kb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
         return {"cost/wall_s": round(time.monotonic() - self.wall_start, 1),
                 "cost/cpu_s": round(self.cpu_seconds() - self.cpu_start, 1),
                 "cost/peak_rss_mb": round(peak_kb / 1024.0, 1),
