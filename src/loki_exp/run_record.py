@@ -57,8 +57,8 @@ class RunClock:
     """Wall and CPU seconds (this process and its finished children: data workers, DDP workers) since
     it was made, the peak resident memory so far of the process or of its largest finished child (a
     sweep's jobs share one process, so this is a peak over the jobs run until then), and the torch
-    thread count (``threads: auto`` picks it at the
-    start of a run: the cost and the last bits of the numbers depend on it)."""
+    thread count (``threads: auto`` picks it at the start of a run: the cost and the last bits of
+    the numbers depend on it)."""
 
     def __init__(self) -> None:
         self.wall_start, self.cpu_start = time.monotonic(), self.cpu_seconds()
