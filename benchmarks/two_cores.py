@@ -15,6 +15,11 @@ Each round runs three set-ups one after the other, so that they see the same mac
   buffer over gloo, as DDP's single bucket does for LOKI's 5 MB of parameters, without DDP's
   overlap of the reduction with the backward), and each applies the same Adam step. Throughput is
   the full batch per shared step. This is what one run gets from ``trainer=ddp_cpu``.
+* ``halves side by side``: two one-thread processes released together, each running its own steps
+  on half the batch, with no reduction: the most ``data parallel`` can reach on this machine. It
+  is below ``side by side`` because half a batch costs more than half a step (a step's per-call
+  work does not shrink with its rows), and what ``data parallel`` falls short of it is the
+  reduction and the wait for the slower process.
 * ``halves in threads``: one process, one torch thread, two Python threads that each run the loss
   and backward of half the batch on the shared model (gradients accumulate in place; aten ops
   release the GIL), then one Adam step: whether one process could use the second core without
@@ -57,6 +62,7 @@ class Setup:
     threads: int  # torch threads per process
     shared: bool = False  # the processes share each step (data parallel) instead of running their own
     halves_in_threads: bool = False  # two Python threads share each step, half the batch each
+    half_batch: bool = False  # each process runs its own steps on half the batch (no reduction)
 
 
 SETUPS: dict[str, Setup] = {
@@ -64,8 +70,15 @@ SETUPS: dict[str, Setup] = {
     "two threads": Setup(1, 2),
     "side by side": Setup(2, 1),
     "data parallel": Setup(2, 1, shared=True),
+    "halves side by side": Setup(2, 1, half_batch=True),
     "halves in threads": Setup(1, 1, halves_in_threads=True),
 }
+
+
+def scenes_per_step(batch_size: int, setup: Setup) -> int:
+    """The scenes one process puts in each of its steps: its share of the batch when the processes
+    share a step or each run on half of it, else the whole batch."""
+    return batch_size // setup.processes if setup.shared or setup.half_batch else batch_size
 
 
 def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, barrier, results) -> None:
@@ -77,7 +90,7 @@ def time_steps(args: argparse.Namespace, setup: Setup, rank: int, store: str, ba
     from flops import Bench
 
     torch.set_num_threads(setup.threads)
-    scenes = args.batch_size // setup.processes if setup.shared else args.batch_size
+    scenes = scenes_per_step(args.batch_size, setup)
     bench = Bench(args.experiment, argparse.Namespace(**{**vars(args), "batch_size": scenes}))
     step = bench.train_step
     if setup.shared:

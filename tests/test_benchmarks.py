@@ -50,6 +50,16 @@ def test_two_cores_reports_both_ways_against_one_thread(monkeypatch, capsys):
     assert two_cores.throughput(args, two_cores.Setup(2, 1)) > 0  # scenes per second, summed over both
 
 
+def test_two_cores_halves_run_half_the_batch_each():
+    import two_cores
+
+    assert two_cores.scenes_per_step(32, two_cores.SETUPS["one thread"]) == 32
+    assert two_cores.scenes_per_step(32, two_cores.SETUPS["side by side"]) == 32
+    assert two_cores.scenes_per_step(32, two_cores.SETUPS["data parallel"]) == 16
+    assert two_cores.scenes_per_step(32, two_cores.SETUPS["halves side by side"]) == 16
+    assert not two_cores.SETUPS["halves side by side"].shared  # no reduction: the ceiling of data parallel
+
+
 def gradient_of_rank(rank: int, store: str, results) -> None:
     """A spawned process: the gradient of 3 x its rank + 1 times a fixed linear model's output sum,
     before and after :func:`two_cores.average_gradients` over two processes."""
