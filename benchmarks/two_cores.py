@@ -3,7 +3,7 @@
     python benchmarks/two_cores.py                        # ours_ic_sg, 32 scenes x 20 agents, 3 rounds
     python benchmarks/two_cores.py --experiment pecnet --seconds 5
 
-Each round runs three set-ups one after the other, so that they see the same machine load:
+Each round runs every set-up below one after the other, so that they see the same machine load:
 
 * ``one thread``: one process, one torch thread, the reference every ratio is taken against;
 * ``two threads``: one process, two torch threads (what a single run gets with ``threads=2``);

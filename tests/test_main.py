@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import resource
 import os
+import resource
 import shutil
 import subprocess
 import sys

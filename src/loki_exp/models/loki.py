@@ -201,9 +201,9 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   in all three runs tried. The 16 free goals as k-medians centres of the candidates instead of
   k-means (each centre its cluster's geometric median, three Weiszfeld steps per update: the
   metric is a distance, not a squared one, so the centres weigh the candidates' far tail less;
-  a monkeypatch of ``kmeans_goals``, not kept), the main job's checkpoint, validation, N = 20
-  minADE k-medians against k-means: pedestrians 0.238 / 0.236 m, vehicles 0.985 / 0.964 m,
-  turns 2.202 / 2.158 m (2026-12-24): left out.
+  a monkeypatch of ``kmeans_goals``, ``results/probes/goal_selection_kmedians/``), the main
+  job's checkpoint, validation, N = 20 minADE k-medians against k-means: pedestrians 0.238 /
+  0.236 m, vehicles 0.985 / 0.964 m, turns 2.202 / 2.158 m (2026-12-24): left out.
 * **Why pedestrians' N = 20 stays near 0.55x constant velocity**: the goal network sees only the
   agent's own history (the paper, as PECNet). For validation pedestrians, the ground-truth endpoint
   lies 4.33 units (0.25 m) from the constant-velocity endpoint on average and the z = 0 goal
