@@ -232,6 +232,10 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   would not buy the 6 % that issue 9's 0.85x needs. Cars within 20 m of a leader (780 of the
   1,148) are where the model loses to the reference: 6.16 against 6.03 m along error at 0-10 m,
   8.80 against 7.61 m at 10-20 m; beyond 20 m it wins (8.30 against 10.48 m at 20-40 m).
+  It is bias, not the spread of one training: the mean of four runs' z = 0 forecasts (the main
+  job and ``table2_3``'s seeds 1-3; ``results/probes/seed_ensemble/``) gives vehicles 0.856 x the
+  reference on test and 0.886 x on the traffic draw, 1.7-2.5 % below its members' mean ratio (0.759 x
+  on validation), for four times the training: not a default.
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout
