@@ -1,11 +1,23 @@
-"""Score a run with the free N=20 goals chosen by k-medians (Weiszfeld centre updates) instead of k-means."""
-import os, sys, torch
+"""Score a run with the free N = 20 goals chosen by k-medians (Weiszfeld centre updates) instead of
+k-means: ``SELECT=kmedians|kmeans python results/probes/goal_selection_kmedians/kmed_eval.py RUN
+[python -m loki_exp.evaluate arguments]`` (``INNER``: Weiszfeld steps per update, 3)."""
+
+import os
+import sys
+
+import torch
+
 import loki_exp.models.goal_selection as gs
 import loki_exp.models.loki as lk
+from loki_exp import evaluate
+
 mode = os.environ.get("SELECT", "kmedians")
 inner = int(os.environ.get("INNER", "3"))
 
-def kmedians_goals(points, k, iterations=10):
+
+def kmedians_goals(points: torch.Tensor, k: int, iterations: int = 10) -> torch.Tensor:
+    """K centres [K, A, D] of the candidates ``points`` [M, A, D], as ``goal_selection.kmeans_goals``,
+    each the geometric median of its cluster."""
     centres = gs.farthest_point_seeds(points, k)
     for _ in range(iterations):
         assign = torch.cdist(points.transpose(0, 1), centres.transpose(0, 1)).argmin(-1)  # [A, M]
@@ -22,7 +34,8 @@ def kmedians_goals(points, k, iterations=10):
             c = torch.where(counts.T[..., None] > 0, upd, c)
         centres = c
     return centres
+
+
 if mode == "kmedians":
     lk.kmeans_goals = kmedians_goals
-from loki_exp import evaluate
 sys.exit(evaluate.main())
