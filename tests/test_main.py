@@ -197,7 +197,7 @@ def test_heldout_stage_scores_another_simulation_of_the_run_benchmark(finished_r
     cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0
     overrides = heldout_overrides(cfg, 1)
     assert overrides == ["data.source.seed=1", "data.windows.test_fraction=0.9", "data.windows.val_fraction=0.05",
-                         "data.source.extra_train_seeds=[]"]
+                         "data.source.extra_train_seeds=[]", "data.source.extra_train_traffic_seeds=[]"]
     windows = apply_overrides(cfg, overrides).data.windows
     assert OmegaConf.select(apply_overrides(cfg, overrides), "data.source.seed") == 1
     # the small preset's 64 scenarios: 58 scored, 3 + 3 left unused
@@ -216,15 +216,19 @@ def test_heldout_traffic_stage_draws_new_traffic_on_the_run_networks(finished_ru
     cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0, its own traffic
     overrides = heldout_overrides(cfg, 2, "heldout_traffic")
     assert overrides == ["data.source.traffic_seed=2", "data.windows.test_fraction=0.9",
-                         "data.windows.val_fraction=0.05", "data.source.extra_train_seeds=[]"]
+                         "data.windows.val_fraction=0.05", "data.source.extra_train_seeds=[]",
+                         "data.source.extra_train_traffic_seeds=[]"]
     source = apply_overrides(cfg, overrides).data.source
     assert (source.seed, source.traffic_seed) == (0, 2)  # the run's networks, traffic draw 2
     # a run made before the key existed gets it added; one trained on that very draw is refused
     older = OmegaConf.create(OmegaConf.to_container(cfg))
     del older.data.source["traffic_seed"]
     assert heldout_overrides(older, 2, "heldout_traffic")[0] == "+data.source.traffic_seed=2"
-    with pytest.raises(ValueError, match="trained on traffic draw 3"):
+    with pytest.raises(ValueError, match=r"trained on traffic draws \[3\]"):
         heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.traffic_seed=3"), 3, "heldout_traffic")
+    with pytest.raises(ValueError, match=r"trained on traffic draws \[2, 3\]"):
+        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.extra_train_traffic_seeds=[2,3]"), 3,
+                          "heldout_traffic")
     with pytest.raises(ValueError, match="stage 'train'"):
         heldout_overrides(cfg, 1, "train")
     assert evaluate_main([str(finished_run), "--stage", "heldout_traffic"]) == 2

@@ -113,6 +113,21 @@ def test_extra_train_seeds_join_training_only(tmp_path: Path, monkeypatch: pytes
         SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_seeds=[1, 1])
 
 
+def test_extra_train_traffic_seeds_are_traffic_draws_on_the_same_networks(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every split of an extra traffic draw (seed 0's networks) is trained on; validation and test stay
+    seed 0's own scenarios; a draw cannot be both trained on and read as the source's scenarios."""
+    monkeypatch.setattr(SynthSource, "_load_own", lambda self, split: [f"{self.name}/{split}"])
+    src = SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_seeds=[1], extra_train_traffic_seeds=[2])
+    assert src.load("train") == ["seed 0/train", "seed 1/train", "seed 1/val", "seed 1/test",
+                                 "seed 0, traffic 2/train", "seed 0, traffic 2/val", "seed 0, traffic 2/test"]
+    assert src.load("val") == ["seed 0/val"] and src.load("test") == ["seed 0/test"]
+    with pytest.raises(ValueError, match="exclude the traffic draw"):
+        SynthSource("tiny", 0, tmp_path, WINDOWS, traffic_seed=2, extra_train_traffic_seeds=[2])
+    with pytest.raises(ValueError, match="distinct"):
+        SynthSource("tiny", 0, tmp_path, WINDOWS, extra_train_traffic_seeds=[2, 2])
+
+
 
 @pytest.mark.parametrize("edited, changes", [("generate.py", True), ("demand.py", True), ("source.py", False)])
 def test_fingerprint_covers_the_generator_not_its_loader(monkeypatch: pytest.MonkeyPatch, edited: str,

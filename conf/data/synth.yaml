@@ -9,6 +9,7 @@ source:
   jobs: 1  # networks simulated in parallel on first use (same bytes for any value)
   read_jobs: 2  # processes reading the generated scenarios on a cache miss (the same samples for any value)
   extra_train_seeds: []  # more simulations of the preset, every scenario trained on (val / test stay seed's)
+  extra_train_traffic_seeds: []  # traffic draws on seed's own networks, every scenario trained on (val / test stay seed's)
   traffic_seed: null  # read a traffic draw on seed's networks instead of seed's scenarios (evaluate --stage heldout_traffic)
 windows:
   obs_len: 15  # 3 s at 5 Hz

@@ -188,13 +188,16 @@ def heldout_overrides(cfg: DictConfig, seed: int, stage: str = "heldout") -> lis
             raise ValueError(f"--heldout-seed {seed}: the run trained on simulation seeds {trained}; give another seed")
         overrides = [f"data.source.seed={seed}"]
     elif stage == "heldout_traffic":
-        if source.get("traffic_seed") is not None and int(source.traffic_seed) == seed:
-            raise ValueError(f"--heldout-seed {seed}: the run trained on traffic draw {seed}; give another seed")
+        trained = [int(s) for s in [source.get("traffic_seed"), *(source.get("extra_train_traffic_seeds") or [])]
+                   if s is not None]
+        if seed in trained:
+            raise ValueError(f"--heldout-seed {seed}: the run trained on traffic draws {trained}; give another seed")
         overrides = [f"{'' if 'traffic_seed' in source else '+'}data.source.traffic_seed={seed}"]
     else:
         raise ValueError(f"stage {stage!r}; expected one of {HELDOUT_STAGES}")
     overrides += [f"data.windows.{k}={v}" for k, v in HELDOUT_FRACTIONS.items()]
-    return overrides + (["data.source.extra_train_seeds=[]"] if "extra_train_seeds" in source else [])
+    return overrides + [f"data.source.{extra}=[]" for extra in ("extra_train_seeds", "extra_train_traffic_seeds")
+                        if extra in source]
 
 
 def apply_overrides(cfg: DictConfig, overrides: Sequence[str]) -> DictConfig:

@@ -121,25 +121,39 @@ class SynthSource:
 
     ``extra_train_seeds``: more simulations of the same preset (other networks and traffic, one
     per seed) whose every scenario joins the training split, so the training set grows while
-    validation and test stay those of ``seed``. ``traffic_seed``: read a traffic draw on seed's
+    validation and test stay those of ``seed``. ``extra_train_traffic_seeds``: the same with traffic
+    draws on seed's own networks (more traffic on the roads validation and test are on, the way a
+    larger LOKI would have more drives through the same town). ``traffic_seed``: read a traffic draw on seed's
     networks instead of seed's own scenarios (``python -m loki_exp.evaluate --stage heldout_traffic``
     scores a run on one: new traffic on the roads it trained on).
     """
 
     def __init__(self, preset: str, seed: int, cache_dir: str | Path | None,
                  windows: WindowConfig | Mapping[str, Any], jobs: int = 1, read_jobs: int = 2,
-                 extra_train_seeds: Sequence[int] = (), traffic_seed: int | None = None) -> None:
+                 extra_train_seeds: Sequence[int] = (), traffic_seed: int | None = None,
+                 extra_train_traffic_seeds: Sequence[int] = ()) -> None:
         if cache_dir is None:
             raise ValueError("SynthSource needs a cache_dir to generate its preset into (paths.cache_dir)")
         extra_train_seeds = [int(s) for s in extra_train_seeds]
         if seed in extra_train_seeds or len(set(extra_train_seeds)) < len(extra_train_seeds):
             raise ValueError(f"extra_train_seeds={extra_train_seeds} must be distinct and exclude the "
                              f"evaluated preset's seed {seed}: its validation and test scenarios would be trained on")
+        extra_train_traffic_seeds = [int(s) for s in extra_train_traffic_seeds]
+        if traffic_seed in extra_train_traffic_seeds or len(set(extra_train_traffic_seeds)) < len(extra_train_traffic_seeds):
+            raise ValueError(f"extra_train_traffic_seeds={extra_train_traffic_seeds} must be distinct and exclude the "
+                             f"traffic draw read as this source's own scenarios ({traffic_seed})")
         self.preset, self.seed, self.cache_dir, self.jobs = preset, seed, Path(cache_dir), jobs
         self.traffic_seed = None if traffic_seed is None else int(traffic_seed)
         self.windows, self.read_jobs = windows, read_jobs
         self.extra_train = [SynthSource(preset, s, cache_dir, windows, jobs, read_jobs) for s in extra_train_seeds]
+        self.extra_train += [SynthSource(preset, seed, cache_dir, windows, jobs, read_jobs, traffic_seed=t)
+                             for t in extra_train_traffic_seeds]
         self._source: LokiSource | None = None
+
+    @property
+    def name(self) -> str:
+        """``seed S`` or ``seed S, traffic T``: which simulation this source reads, for log lines."""
+        return f"seed {self.seed}" + ("" if self.traffic_seed is None else f", traffic {self.traffic_seed}")
 
     @property
     def root(self) -> Path:
@@ -152,8 +166,8 @@ class SynthSource:
         if split != "train" or not self.extra_train:
             return samples
         extra = [sample for source in self.extra_train for part in SPLITS for sample in source.load(part)]
-        log.info("training split: %d windows of seed %d and %d of extra_train_seeds %s", len(samples),
-                 self.seed, len(extra), [source.seed for source in self.extra_train])
+        log.info("training split: %d windows of seed %d and %d of the extra training simulations %s", len(samples),
+                 self.seed, len(extra), [source.name for source in self.extra_train])
         return samples + extra
 
     def _load_own(self, split: str) -> list[SceneSample]:
