@@ -8,6 +8,7 @@ data:
   limit_samples: 16
   source:
     preset: tiny
+    extra_train_traffic_seeds: []  # no second simulation to generate for a smoke run
 trainer:
   max_epochs: 1
   limit_train_batches: 3

@@ -18,8 +18,10 @@
 # 2026-12-22): vehicles / pedestrians N = 1 on validation 2.533 / 0.465 and 2.537 / 0.459 m, on the
 # held-out simulation 3.142 / 0.468 and 3.126 / 0.470 m, against the seed's 2.517 / 0.469 and
 # 3.150 / 0.467 m: within 1 %, so the optimiser stays the paper's Adam without decay.
-epochs: 35
-val_every: 35  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
+# 15 epochs since the training split gained traffic draw 2 (data=synth, 2,697 windows instead of 1,104,
+# 2026-12-24): 85 steps an epoch, 1,275 steps against the 35 x 35 = 1,225 the recipe was chosen with.
+epochs: 15
+val_every: 15  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
 system:
   lr: 1.0e-3
   scheduler:
