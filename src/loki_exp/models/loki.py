@@ -27,6 +27,29 @@ Choices where the paper is silent (each one a config switch or documented here).
 the embedded benchmark (``small`` preset, validation split, 10 epochs of Adam 1e-3 one-cycle,
 seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; issue 9):
 
+* **Training traffic** (``data.source.extra_train_traffic_seeds: [2]`` in ``conf/data/synth.yaml``, and
+  the recipe's 15 epochs; paper: LOKI's own 644 scenarios): the training split also holds every
+  scenario of traffic draw 2 of the benchmark's simulation, new traffic on the same four networks
+  (2,697 windows instead of 1,104; validation and test unchanged). Why: the model fitted the 44
+  training scenarios' traffic rather than a rule that carries over. The main job of 19eb0a9 scored
+  vehicles' N = 1 at 0.59 x the reference on the training split, 0.92 x on a traffic draw of the same
+  networks (cars last seen moving 0.63 against 0.97 x; ``python -m loki_exp.results.by_action RUN
+  --stage train|heldout_traffic``, ``results/probes/manoeuvres_in_progress/``), and decoding the
+  true endpoint gives 0.40 x: the z = 0 goal is the gap. Traffic draw 1 (58 scenarios, ``evaluate
+  --stage heldout_traffic``), one thread, N = 1 vehicles / pedestrians, against the reference's
+  3.861 / 0.413 m: the ``small`` recipe, seeds 1 / 2 / 3 / 42, 3.471 / 3.442 / 3.458 / 3.513 m (mean
+  0.90 x) and 0.390 / 0.391 / 0.389 / 0.386 m; twice the scenarios of one longer simulation
+  (``data.source.preset=medium epochs=18``, scored on ``small``'s draw with ``--set
+  data.source.preset=small``), seeds 42 / 1, **3.220 / 3.200 m** (0.83 x) and 0.398 / 0.392 m; the
+  ``small`` split with draw 2 (``data.source.extra_train_traffic_seeds=[2] epochs=15``), seed 42,
+  **3.244 m** (0.84 x) and **0.373 m** (0.90 x), lane changes 5.104 against 5.73-6.10 m, turns 4.784
+  against 5.06-5.16 m, N = 20 pedestrians / vehicles 0.208 / 1.362 m against the main job's 0.215 /
+  1.373 m (two threads). (``results/probes/training_traffic/``.) Validation, six scenarios, said the
+  opposite for vehicles (draw 2: 2.656 / 0.460 m against the same seed's 2.581 / 0.450 m on
+  ``small``), but its ratio to the reference (0.79 x) is an outlier against test's 0.90 x and the
+  draw's 0.92 x, and the draw has ten times its scenarios: the draw decides, as for the traffic
+  lights below. Earlier readings of ``medium`` (its own validation split against ``small``'s) and of
+  half the training windows compared different splits or only validation, and are superseded here.
 * **Agent frames** (``agent_frame``, :class:`AgentFrame`): history, goal, velocities and edge
   features are expressed in each agent's frame (origin its last observed position, x along its
   motion, or its box heading below ``frame_min_speed``). In world coordinates the model stayed
@@ -235,7 +258,11 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   It is bias, not the spread of one training: the mean of four runs' z = 0 forecasts (the main
   job and ``table2_3``'s seeds 1-3; ``results/probes/seed_ensemble/``) gives vehicles 0.856 x the
   reference on test and 0.886 x on the traffic draw, 1.7-2.5 % below its members' mean ratio (0.759 x
-  on validation), for four times the training: not a default.
+  on validation), for four times the training: not a default. Which bias: on its own training
+  split the same model is at 0.59 x the reference (cars last seen moving 0.63 x, along-track error
+  4.07 against 7.18 m), on the traffic draw 0.92 x (0.97 x, 7.84 against 8.11 m). It learnt the
+  training scenarios' traffic; more traffic on the same networks is the lever that moved it
+  ("Training traffic", above: 0.83-0.84 x on the draw).
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout
@@ -348,7 +375,8 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
 * Half the training windows (``+data.limit_samples=552 epochs=70``, the same number of steps; the
   default recipe on two threads, whose own figures are 2.691 / 0.492 m, 1.262 / 0.283 m,
   73.3 / 56.7 %): 2.841 / 0.515 m, 1.144 / 0.283 m, 77.6 / 59.8 %. About 5 % worse at N = 1, no worse
-  at N = 20: more scenarios are not what the remaining gap to the targets needs.
+  at N = 20. (Read on validation only; more traffic on the same networks is now the default, "Training
+  traffic" above.)
 * More training scenarios (``data.source.extra_train_seeds=[1,2]``: two more simulations of the
   ``small`` preset, on other networks, 3.7x the training windows, validation and test unchanged;
   ``epochs=10 val_every=10``, the same number of steps; seed 42, one thread;
@@ -370,9 +398,11 @@ Measured with intention dropout 0.3 (validation, 20 draws at σ = 2; its own fig
   trails persistence there (88.5 / 75.2 %) as it does on ``small``'s test; the pedestrians'
   persistence bias b = 4 / 8 gives 90.9 / 81.7 and 92.1 / 84.3 % (python -m loki_exp.evaluate
   RUN --stage val --set model.pedestrian_persistence_bias=B; ``results/probes/persistence_bias/
-  medium_e18_val_pedestrian_b*.json``), still below persistence's balanced accuracy. So the
-  default stays ``small``: a bigger benchmark does not close the targets' gaps, and would cost
-  every sweep a rerun.
+  medium_e18_val_pedestrian_b*.json``), still below persistence's balanced accuracy. That compared
+  ``medium``'s validation split with ``small``'s; scored on the same traffic draw (2026-12-24,
+  "Training traffic" above) twice the scenarios take vehicles from 0.90 to 0.83 x. The preset stays
+  ``small`` (its test split is the one the issues' targets name); its training split gained a
+  traffic draw instead.
 * Agent-agent edges to 40 m instead of the supplement's 20 m (``model.agent_radius=40
   data.agent_radius=40``, so that a vehicle sees the queue it will brake for; seed 42, one thread,
   validation; ``results/probes/ours_ic_sg_agent_radius_40*_seed42``): vehicles / pedestrians N = 1

@@ -55,6 +55,11 @@ model:
   sigma_single: 0.0
   sigma_multi: 1.5
   goal_candidates: 200
+  goal_anchors:
+  - mode
+  - constant_velocity
+  - half_constant_velocity
+  - stay
   pedestrian_sigma_multi: 2.0
   vehicle_scale: 1.0
   pedestrian_scale: 0.25
@@ -82,11 +87,6 @@ model:
   road_radius: 35.0
   scene_context: none
   traffic_light_input: false
-  goal_anchors:
-  - mode
-  - constant_velocity
-  - half_constant_velocity
-  - stay
 windows:
   obs_len: 15
   pred_len: 25

@@ -1,0 +1,4 @@
+- +experiment=ours_ic_sg
+- model.goal_decoder_sizes=[80,256,128,256,2]
+- threads=1
+- test=false

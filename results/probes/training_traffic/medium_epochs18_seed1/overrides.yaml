@@ -1,0 +1,7 @@
+- +experiment=ours_ic_sg
+- data.source.preset=medium
+- epochs=18
+- val_every=18
+- threads=1
+- test=false
+- seed=1

@@ -1,0 +1,6 @@
+- +experiment=ours_ic_sg
+- data.source.extra_train_traffic_seeds=[2]
+- epochs=15
+- val_every=15
+- threads=1
+- test=false
