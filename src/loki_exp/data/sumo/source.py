@@ -116,6 +116,14 @@ def _ensure_generated_locked(preset: str, seed: int, cache_dir: str | Path, jobs
     return final
 
 
+def _distinct_seeds(name: str, seeds: Sequence[int], excluded: int | None, what: str) -> list[int]:
+    """``seeds`` as ints; ValueError unless they are distinct and leave out ``excluded`` (``what`` it is)."""
+    seeds = [int(s) for s in seeds]
+    if excluded in seeds or len(set(seeds)) < len(seeds):
+        raise ValueError(f"{name}={seeds} must be distinct and exclude {what}")
+    return seeds
+
+
 class SynthSource:
     """SampleSource of the SUMO-generated LOKI-format benchmark (``conf/data/synth.yaml``).
 
@@ -134,14 +142,12 @@ class SynthSource:
                  extra_train_traffic_seeds: Sequence[int] = ()) -> None:
         if cache_dir is None:
             raise ValueError("SynthSource needs a cache_dir to generate its preset into (paths.cache_dir)")
-        extra_train_seeds = [int(s) for s in extra_train_seeds]
-        if seed in extra_train_seeds or len(set(extra_train_seeds)) < len(extra_train_seeds):
-            raise ValueError(f"extra_train_seeds={extra_train_seeds} must be distinct and exclude the "
-                             f"evaluated preset's seed {seed}: its validation and test scenarios would be trained on")
-        extra_train_traffic_seeds = [int(s) for s in extra_train_traffic_seeds]
-        if traffic_seed in extra_train_traffic_seeds or len(set(extra_train_traffic_seeds)) < len(extra_train_traffic_seeds):
-            raise ValueError(f"extra_train_traffic_seeds={extra_train_traffic_seeds} must be distinct and exclude the "
-                             f"traffic draw read as this source's own scenarios ({traffic_seed})")
+        extra_train_seeds = _distinct_seeds(
+            "extra_train_seeds", extra_train_seeds, seed,
+            f"the evaluated preset's seed {seed}: its validation and test scenarios would be trained on")
+        extra_train_traffic_seeds = _distinct_seeds(
+            "extra_train_traffic_seeds", extra_train_traffic_seeds, traffic_seed,
+            f"the traffic draw read as this source's own scenarios ({traffic_seed})")
         self.preset, self.seed, self.cache_dir, self.jobs = preset, seed, Path(cache_dir), jobs
         self.traffic_seed = None if traffic_seed is None else int(traffic_seed)
         self.windows, self.read_jobs = windows, read_jobs
