@@ -213,23 +213,24 @@ def test_heldout_stage_scores_another_simulation_of_the_run_benchmark(finished_r
 def test_heldout_traffic_stage_draws_new_traffic_on_the_run_networks(finished_run: Path, capsys) -> None:
     from loki_exp.evaluate import apply_overrides, heldout_overrides
 
-    cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0, its own traffic and draw 2's
-    with pytest.raises(ValueError, match=r"trained on traffic draws \[2\]"):
-        heldout_overrides(cfg, 2, "heldout_traffic")
-    overrides = heldout_overrides(cfg, 3, "heldout_traffic")
-    assert overrides == ["data.source.traffic_seed=3", "data.windows.test_fraction=0.9",
+    cfg = composed("+experiment=ours_ic_sg")  # data=synth, simulation seed 0, its own traffic and draws 2 and 3
+    for trained in (2, 3):
+        with pytest.raises(ValueError, match=r"trained on traffic draws \[2, 3\]"):
+            heldout_overrides(cfg, trained, "heldout_traffic")
+    overrides = heldout_overrides(cfg, 4, "heldout_traffic")
+    assert overrides == ["data.source.traffic_seed=4", "data.windows.test_fraction=0.9",
                          "data.windows.val_fraction=0.05", "data.source.extra_train_seeds=[]",
                          "data.source.extra_train_traffic_seeds=[]"]
     source = apply_overrides(cfg, overrides).data.source
-    assert (source.seed, source.traffic_seed) == (0, 3)  # the run's networks, traffic draw 3
+    assert (source.seed, source.traffic_seed) == (0, 4)  # the run's networks, traffic draw 4
     # a run made before the key existed gets it added; one trained on that very draw is refused
     older = OmegaConf.create(OmegaConf.to_container(cfg))
     del older.data.source["traffic_seed"]
-    assert heldout_overrides(older, 3, "heldout_traffic")[0] == "+data.source.traffic_seed=3"
-    with pytest.raises(ValueError, match=r"trained on traffic draws \[3, 2\]"):
-        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.traffic_seed=3"), 3, "heldout_traffic")
-    with pytest.raises(ValueError, match=r"trained on traffic draws \[2, 3\]"):
-        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.extra_train_traffic_seeds=[2,3]"), 3,
+    assert heldout_overrides(older, 4, "heldout_traffic")[0] == "+data.source.traffic_seed=4"
+    with pytest.raises(ValueError, match=r"trained on traffic draws \[4, 2, 3\]"):
+        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.traffic_seed=4"), 4, "heldout_traffic")
+    with pytest.raises(ValueError, match=r"trained on traffic draws \[5\]"):
+        heldout_overrides(composed("+experiment=ours_ic_sg", "data.source.extra_train_traffic_seeds=[5]"), 5,
                           "heldout_traffic")
     with pytest.raises(ValueError, match="stage 'train'"):
         heldout_overrides(cfg, 1, "train")

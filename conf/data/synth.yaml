@@ -10,12 +10,13 @@ source:
   read_jobs: 2  # processes reading the generated scenarios on a cache miss (the same samples for any value)
   extra_train_seeds: []  # more simulations of the preset, every scenario trained on (val / test stay seed's)
   # Traffic draws on seed's own networks whose every scenario joins the training split (val / test stay
-  # seed's). Draw 2 since 2026-12-24: the small preset's 44 training scenarios are too few for a rule that
-  # carries over to fresh traffic (LOKI main job on the training split 0.59x the constant-velocity
-  # reference for vehicles, on a traffic draw 0.92x); with draw 2 (2.4x the training windows, the same
-  # number of steps) the traffic draw gave 0.84x (loki_exp.models.loki docstring, "Training traffic").
+  # seed's). The small preset's 44 training scenarios are too few for a rule that carries over to fresh
+  # traffic (LOKI main job on the training split 0.59x the constant-velocity reference for vehicles, on a
+  # traffic draw 0.92x). Draw 2 from 2026-12-24's morning (2.4x the training windows, the same number of steps):
+  # the draw 0.85x; draws 2 and 3 since that day's noon (3.9x, 4,294 windows): 0.81x, pedestrians' N = 20
+  # 3.6 % worse (loki_exp.models.loki docstring, "Training traffic").
   # Draw 1 is the `evaluate --stage heldout_traffic` split: never train on it.
-  extra_train_traffic_seeds: [2]
+  extra_train_traffic_seeds: [2, 3]
   traffic_seed: null  # read a traffic draw on seed's networks instead of seed's scenarios (evaluate --stage heldout_traffic)
 windows:
   obs_len: 15  # 3 s at 5 Hz

@@ -20,8 +20,10 @@
 # 3.150 / 0.467 m: within 1 %, so the optimiser stays the paper's Adam without decay.
 # 15 epochs since the training split gained traffic draw 2 (data=synth, 2,697 windows instead of 1,104,
 # 2026-12-24): 85 steps an epoch, 1,275 steps against the 35 x 35 = 1,225 the recipe was chosen with.
-epochs: 15
-val_every: 15  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
+# 10 epochs since it also holds draw 3 (4,294 windows, 135 steps an epoch, 1,350 steps); 11 epochs
+# (1,485 steps) moved no figure on the held-out traffic draw by more than 1 % (results/probes/training_traffic/).
+epochs: 10
+val_every: 10  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
 system:
   lr: 1.0e-3
   scheduler:

@@ -27,10 +27,10 @@ Choices where the paper is silent (each one a config switch or documented here).
 the embedded benchmark (``small`` preset, validation split, 10 epochs of Adam 1e-3 one-cycle,
 seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; issue 9):
 
-* **Training traffic** (``data.source.extra_train_traffic_seeds: [2]`` in ``conf/data/synth.yaml``, and
-  the recipe's 15 epochs; paper: LOKI's own 644 scenarios): the training split also holds every
-  scenario of traffic draw 2 of the benchmark's simulation, new traffic on the same four networks
-  (2,697 windows instead of 1,104; validation and test unchanged). Why: the model fitted the 44
+* **Training traffic** (``data.source.extra_train_traffic_seeds: [2, 3]`` in ``conf/data/synth.yaml``,
+  and the recipe's 10 epochs; paper: LOKI's own 644 scenarios): the training split also holds every
+  scenario of traffic draws 2 and 3 of the benchmark's simulation, new traffic on the same four
+  networks (4,294 windows instead of 1,104; validation and test unchanged). Why: the model fitted the 44
   training scenarios' traffic rather than a rule that carries over. The main job of 19eb0a9 scored
   vehicles' N = 1 at 0.59 x the reference on the training split, 0.92 x on a traffic draw of the same
   networks (cars last seen moving 0.63 against 0.97 x; ``python -m loki_exp.results.by_action RUN
@@ -50,6 +50,13 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   draw's 0.92 x, and the draw has ten times its scenarios: the draw decides, as for the traffic
   lights below. Earlier readings of ``medium`` (its own validation split against ``small``'s) and of
   half the training windows compared different splits or only validation, and are superseded here.
+  Draw 3 as well (``[2,3] epochs=10``, 1,350 steps; seeds 1 / 42 against draw 2's seeds 1 / 2 / 42, the
+  latter at 15 epochs): vehicles' N = 1 on the draw **3.076 / 3.148 m** (mean 0.806 x) against 3.225 /
+  3.347 / 3.244 m (0.847 x), their N = 20 1.244 / 1.261 against 1.265-1.362 m, pedestrians' N = 1
+  0.378 / 0.363 against 0.372-0.380 m, and their N = 20 0.2180 / 0.2118 m (0.520 x) against 0.2047-0.2096 m
+  (0.502 x): 3.6 % worse, and 11 epochs do not undo it (0.2165 / 0.2104 m). Validation agrees for
+  vehicles on seed 1 (2.466 against 2.568 m) and is level on seed 42. Kept for the vehicles; the
+  pedestrians' N = 20 cost is the price.
 * **Agent frames** (``agent_frame``, :class:`AgentFrame`): history, goal, velocities and edge
   features are expressed in each agent's frame (origin its last observed position, x along its
   motion, or its box heading below ``frame_min_speed``). In world coordinates the model stayed
@@ -239,7 +246,8 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   The distribution is not the whole bound, though: its 20 centres under-cover the truth's peak at
   constant velocity, and anchoring two goals there (above) takes validation's pedestrians from
   0.53 to 0.48 x the reference (the main job's checkpoint, 0.260 → 0.236 m).
-* **Why vehicles' N = 1 stays near 0.9x constant velocity off validation**: the error is progress,
+* **Why vehicles' N = 1 stayed near 0.9x constant velocity off validation** (the model trained on
+  ``small``'s split alone; the figures below are of that model): the error is progress,
   not direction. On the traffic draw (``by_action --stage heldout_traffic``, the main job,
   ``results/diagnosis/``) the vehicles' mean endpoint error along their last observed step is
   7.47 m against the reference's 7.78 m (−4 %) and across it 3.30 against 4.03 m (−18 %); for the
@@ -262,7 +270,7 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   split the same model is at 0.59 x the reference (cars last seen moving 0.63 x, along-track error
   4.07 against 7.18 m), on the traffic draw 0.92 x (0.97 x, 7.84 against 8.11 m). It learnt the
   training scenarios' traffic; more traffic on the same networks is the lever that moved it
-  ("Training traffic", above: 0.83-0.84 x on the draw).
+  ("Training traffic", above: 0.83-0.84 x on the draw with one more draw, 0.81 x with two).
 * **Intention dropout** (``intention_dropout`` 0.3 after each hidden layer of both heads; paper: none):
   the heads overfit. In the 35-epoch default run the weighted intention cross-entropy was 0.113 on
   the training split against 2.301 on validation (both with teacher-forced goals); with dropout

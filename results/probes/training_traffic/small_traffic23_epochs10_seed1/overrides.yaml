@@ -1,0 +1,7 @@
+- +experiment=ours_ic_sg
+- data.source.extra_train_traffic_seeds=[2,3]
+- epochs=10
+- val_every=10
+- threads=1
+- test=false
+- seed=1

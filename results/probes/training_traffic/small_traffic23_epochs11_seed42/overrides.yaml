@@ -1,0 +1,7 @@
+- +experiment=ours_ic_sg
+- data.source.extra_train_traffic_seeds=[2,3]
+- epochs=11
+- val_every=11
+- threads=1
+- test=false
+- seed=42
