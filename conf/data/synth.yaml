@@ -10,7 +10,7 @@ source:
   read_jobs: 2  # processes reading the generated scenarios on a cache miss (the same samples for any value)
   extra_train_seeds: []  # more simulations of the preset, every scenario trained on (val / test stay seed's)
   # Traffic draws on seed's own networks whose every scenario joins the training split (val / test stay
-  # seed's). The small preset's 44 training scenarios are too few for a rule that carries over to fresh
+  # seed's). The small preset's 45 training scenarios are too few for a rule that carries over to fresh
   # traffic (LOKI main job on the training split 0.59x the constant-velocity reference for vehicles, on a
   # traffic draw 0.92x). Draw 2 from 2026-12-24's morning (2.4x the training windows, the same number of steps):
   # the draw 0.85x; draws 2 and 3 since that day's noon (3.9x, 4,294 windows): 0.81x, pedestrians' N = 20

@@ -30,7 +30,7 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
 * **Training traffic** (``data.source.extra_train_traffic_seeds: [2, 3]`` in ``conf/data/synth.yaml``,
   and the recipe's 10 epochs; paper: LOKI's own 644 scenarios): the training split also holds every
   scenario of traffic draws 2 and 3 of the benchmark's simulation, new traffic on the same four
-  networks (4,294 windows instead of 1,104; validation and test unchanged). Why: the model fitted the 44
+  networks (4,294 windows instead of 1,104; validation and test unchanged). Why: the model fitted the 45
   training scenarios' traffic rather than a rule that carries over. The main job of 19eb0a9 scored
   vehicles' N = 1 at 0.59 x the reference on the training split, 0.92 x on a traffic draw of the same
   networks (cars last seen moving 0.63 against 0.97 x; ``python -m loki_exp.results.by_action RUN
@@ -125,7 +125,7 @@ seed 0; vehicle / pedestrian ADE at N = 1; constant velocity 3.265 / 0.493 m; is
   2.720 / 0.470 m at N = 1, 1.213 / 0.282, 1.229 / 0.268 and 1.186 / 0.261 m at N = 20, vehicle
   intentions 74.8, 76.3 and 76.6 % (k = 8 without it, seeds 1 / 42: 2.699 / 0.480 and 2.711 /
   0.455 m, 1.221 / 0.281 and 1.353 / 0.265 m, 73.6 and 75.2 %). Every difference is within the
-  seed spread, so the default stays the paper's ``none``: 44 training scenarios are too few to
+  seed spread, so the default stays the paper's ``none``: 45 training scenarios are too few to
   learn, rather than memorise, what the scene says about a goal.
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): a pedestrian's
   step is ~8x shorter than a car's; in one unit its errors hardly counted in the loss, and even with
