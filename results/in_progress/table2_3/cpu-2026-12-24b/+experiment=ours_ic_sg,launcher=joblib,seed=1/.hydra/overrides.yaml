@@ -1,0 +1,3 @@
+- +experiment=ours_ic_sg
+- seed=1
+- launcher=joblib
