@@ -25,7 +25,7 @@ import torch
 
 from loki_exp.data import schema
 from loki_exp.evaluate import load_split
-from loki_exp.metrics import scored_class_mask, scored_intention_frames
+from loki_exp.metrics import IntentionAccuracy, scored_class_mask, scored_intention_frames
 from loki_exp.models.cv import ConstantVelocity
 
 TYPES = {"vehicle": (schema.VEHICLE, schema.VEHICLE_NONE, schema.NUM_VEHICLE_INTENTS, schema.VEHICLE_SCORED_INTENTS),
@@ -58,25 +58,29 @@ def scored_frames(run_dir: Path, stage: str, overrides: list[str]) -> dict[str, 
     return {name: {k: np.concatenate(v) for k, v in parts.items()} for name, parts in out.items()}
 
 
-def scores(pred: np.ndarray, truth: np.ndarray, scored: tuple[int, ...]) -> tuple[float, float]:
-    """(accuracy, balanced accuracy): the mean recall over the scored classes present in the truth."""
-    recalls = [(pred[truth == c] == c).mean() for c in scored if (truth == c).any()]
-    return float((pred == truth).mean()), float(np.mean(recalls))
+def scores(pred: np.ndarray, truth: np.ndarray, agent_type: str) -> tuple[float, float]:
+    """(accuracy, balanced accuracy) as :class:`~loki_exp.metrics.IntentionAccuracy` defines them, from
+    the confusion matrix of these frames (its state, so its balanced accuracy is the one scored)."""
+    metric = IntentionAccuracy(agent_type, horizon=1)
+    c = metric.num_classes
+    metric.confusion = torch.from_numpy(np.bincount(truth * c + pred, minlength=c * c).reshape(c, c)).double()
+    return float(metric.confusion.trace() / metric.confusion.sum()), float(metric.balanced_accuracy())
 
 
-def schedule_table(frames: dict[str, np.ndarray], classes: int, scored: tuple[int, ...], horizon: int) -> pd.DataFrame:
+def schedule_table(frames: dict[str, np.ndarray], agent_type: str, classes: int, scored: tuple[int, ...],
+                   horizon: int) -> pd.DataFrame:
     """Accuracy and balanced accuracy for every (b_first, b_last) of :data:`BIASES`, and persistence."""
     mask = np.full(classes, -np.inf)
     mask[list(scored)] = 0.0
     one_hot = np.eye(classes)[frames["last"]]
     fraction = frames["step"] / (horizon - 1)
     rows = [{"b_first": "persistence", "b_last": "", **dict(zip(("accuracy", "balanced"),
-                                                                  scores(frames["last"], frames["truth"], scored)))}]
+                                                                  scores(frames["last"], frames["truth"], agent_type)))}]
     for first, last in itertools.product(BIASES, BIASES):
         bias = first + (last - first) * fraction
         pred = (frames["logits"] + bias[:, None] * one_hot + mask).argmax(-1)
         rows.append({"b_first": first, "b_last": last,
-                     **dict(zip(("accuracy", "balanced"), scores(pred, frames["truth"], scored)))})
+                     **dict(zip(("accuracy", "balanced"), scores(pred, frames["truth"], agent_type)))})
     return pd.DataFrame(rows)
 
 
@@ -107,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     frames = scored_frames(args.run_dir, args.stage, args.overrides)
     for name, (_, _, classes, scored) in TYPES.items():
         horizon = int(frames[name]["step"].max()) + 1
-        table = schedule_table(frames[name], classes, scored, horizon)
+        table = schedule_table(frames[name], name, classes, scored, horizon)
         print(f"\n{name}, {args.stage}: {len(frames[name]['truth'])} frames")
         print(table.sort_values("balanced", ascending=False).head(12).to_string(index=False))
         print(table[table.b_first.eq(table.b_last) | table.b_first.eq("persistence")].to_string(index=False))
