@@ -19,10 +19,12 @@ defaults:
   - override /model: evolvegraph
 
 experiment_name: evolvegraph
-epochs: 8
-val_every: 8  # N = 1 and N = 20 validation once, at the end
+# Since 2026-12-24 data=synth trains on 4,294 windows (135 steps an epoch, 35 before): the epochs
+# keep the steps the recipe was chosen with, as the LOKI recipe's do (8 x 35 = 280 steps; now 2 x 135 = 270, half of them static).
+epochs: 2
+val_every: 2  # N = 1 and N = 20 validation once, at the end
 model:
-  static_steps: 140  # half of 8 epochs x 35 steps
+  static_steps: 135  # half of 2 epochs x 135 steps
   pedestrian_input_scale: 1.25  # m per model unit for pedestrians (vehicles: input_scale 5 m)
   cv_k_pedestrian: 5  # the rollout starts from the mean of their last 5 observed displacements
 system:

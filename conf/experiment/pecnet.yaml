@@ -15,8 +15,10 @@ defaults:
   - override /model: pecnet
 
 experiment_name: pecnet
-epochs: 40
-val_every: 40  # N = 1 and N = 20 validation once, at the end
+# Since 2026-12-24 data=synth trains on 4,294 windows (135 steps an epoch, 35 before): the epochs
+# keep the steps the recipe was chosen with, as the LOKI recipe's do (40 x 35 = 1,400 steps; now 10 x 135 = 1,350).
+epochs: 10
+val_every: 10  # N = 1 and N = 20 validation once, at the end
 model:
   data_scale: 1.0
 system:

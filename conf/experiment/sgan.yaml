@@ -27,8 +27,10 @@ defaults:
   - override /model: sgan
 
 experiment_name: sgan
-epochs: 60
-val_every: 60  # N = 1 and N = 20 validation once, at the end
+# Since 2026-12-24 data=synth trains on 4,294 windows (135 steps an epoch, 35 before): the epochs
+# keep the steps the recipe was chosen with, as the LOKI recipe's do (60 x 35 = 2,100 steps; now 16 x 135 = 2,160).
+epochs: 16
+val_every: 16  # N = 1 and N = 20 validation once, at the end
 model:
   pooling: false  # SGAN-20V-20 (see above); true is S-GAN-P
   cv_base: true

@@ -23,8 +23,10 @@ defaults:
   - override /optimizer: adam
 
 experiment_name: stgcnn
-epochs: 100
-val_every: 100  # N = 1 and N = 20 validation once, at the end
+# Since 2026-12-24 data=synth trains on 4,294 windows (135 steps an epoch, 35 before): the epochs
+# keep the steps the recipe was chosen with, as the LOKI recipe's do (100 x 35 = 3,500 steps; now 26 x 135 = 3,510).
+epochs: 26
+val_every: 26  # N = 1 and N = 20 validation once, at the end
 model:
   cv_base: true
   pedestrian_scale: 0.25
