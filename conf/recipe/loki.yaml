@@ -24,6 +24,12 @@
 # (1,485 steps) moved no figure on the held-out traffic draw by more than 1 % (results/probes/training_traffic/).
 epochs: 10
 val_every: 10  # N = 1 and N = 20 validation (the checkpoint choice); shortened runs validate at their last epoch
+# No sanity check before fitting (Lightning's two validation batches at N = 1 and N = 20; the sweeps
+# skip it too): the recipe validates once, at its end, the validation code is tested, and the check
+# changes no number (every epoch and every validation reseed, callbacks.EpochSeed: a shortened run of
+# this recipe on the tiny preset gave all 412 metrics identical with and without it, 2026-12-24).
+trainer:
+  num_sanity_val_steps: 0
 system:
   lr: 1.0e-3
   scheduler:
