@@ -136,6 +136,32 @@ def test_the_default_setting_keeps_the_plain_name_even_when_outnumbered(tmp_path
     assert list(separate_settings(frame)["experiment"]) == ["ours [debug=smoke]"] * 2 + ["ours"]
 
 
+def test_runs_that_trained_on_an_older_default_split_are_not_averaged_with_the_new(tmp_path: Path) -> None:
+    """A sweep before the default training split changed (no override tells it) next to a rerun after
+    it, whose seed 2 is still pending: the rerun keeps the plain name with 1 of 2 seeds, the old runs
+    become their own method, and no seed of one is averaged with (or dropped for) the other's."""
+
+    def trained(path: Path, traffic: list[int]) -> None:
+        payload = json.loads(path.read_text())
+        payload["config"]["data"]["source"] = {"_target_": "loki_exp.data.sumo.source.SynthSource", "preset": "small",
+                                               "seed": 0, "extra_train_seeds": [], "extra_train_traffic_seeds": traffic}
+        path.write_text(json.dumps(payload))
+
+    root = tmp_path / "runs"
+    for seed, value in ((1, 1.0), (2, 2.0)):
+        trained(write_run(root / "cpu-2026-12-23", f"ours_s{seed}", "ours", seed, base=value), [])
+    trained(write_run(root / "cpu-2026-12-24", "ours_s1", "ours", 1, base=5.0), [2, 3])
+    write_status(root / "cpu-2026-12-24", [sweep_job("ours", 2, status="pending", error=None)])
+    runs = load_runs([root])
+    by_method = runs.groupby("experiment")["trained_on"].agg(lambda s: sorted(set(s.dropna())))
+    assert by_method.to_dict() == {"ours": ["small seed 0 + traffic 2,3"],
+                                   "ours [trained on small seed 0]": ["small seed 0"]}
+    long = tables.trajectory_table(runs, 1)
+    vehicle = long[(long.category == "vehicle") & (long.metric == "ADE")].set_index("experiment")
+    assert (vehicle.loc["ours", "mean"], vehicle.loc["ours", "n"], vehicle.loc["ours", "expected"]) == (5.0, 1, 2)
+    assert (vehicle.loc["ours [trained on small seed 0]", "mean"], vehicle.loc["ours [trained on small seed 0]", "n"]) == (1.5, 2)
+
+
 def sweep_job(experiment: str, seed: int, status: str = "failed", error: str | None = "ValueError: boom") -> JobRecord:
     return JobRecord(index=seed, dir=f"{experiment}_s{seed}", overrides=[f"+experiment={experiment}", f"seed={seed}"],
                      status=status, error=error,

@@ -32,7 +32,7 @@ RESUME_OVERRIDES = ("ckpt_path=last",)
 #: job (``threads: 1``), so a job run through ``launcher=joblib`` computes what a sequential one does.
 SCHEDULING_KEYS = ("launcher",)
 #: Row columns that are not metrics (the rest of a row is metric keys).
-ROW_KEYS = ("run", "run_dir", "status", "error", "overrides", "settings", "split", "oracle_intention_hz")
+ROW_KEYS = ("run", "run_dir", "status", "error", "overrides", "settings", "trained_on", "split", "oracle_intention_hz")
 _NOT_SETTINGS = frozenset(k.lstrip("+") for k in TABLE_KEYS + PRESENTATION_KEYS + SCHEDULING_KEYS)
 
 
@@ -100,9 +100,26 @@ def read_run(path: Path, root: Path | None = None) -> dict[str, Any]:
     row["run"] = run_name(path.parent, root if root is not None else path.parent)
     row["status"] = COMPLETE if reason is None else INCOMPLETE
     row["error"] = reason
+    row["trained_on"] = training_data(config)
     row["split"] = _select(config, "data.split")
     row["oracle_intention_hz"] = _select(config, "model.oracle_intention_hz")
     return row
+
+
+def training_data(config: dict[str, Any]) -> str | None:
+    """The simulations a ``data=synth`` run trained on, from its resolved config (``small seed 0 +
+    traffic 2,3``), or None for other data (ETH/UCY's split is a table column of its own).
+
+    Why: a changed default (the training split gained traffic draws on 2026-12-24) is no override, so
+    the runs' settings cannot tell a sweep on the old split from one on the new."""
+    source = _select(config, "data.source")
+    if not isinstance(source, dict) or not str(source.get("_target_", "")).endswith(".SynthSource"):
+        return None
+    parts = [f"{source.get('preset')} seed {source.get('seed')}"]
+    for key, name in (("extra_train_seeds", "seeds"), ("extra_train_traffic_seeds", "traffic")):
+        if source.get(key):
+            parts.append(f"{name} {','.join(map(str, source[key]))}")
+    return " + ".join(parts)
 
 
 def run_settings(overrides: Iterable[str]) -> str:
@@ -113,19 +130,36 @@ def run_settings(overrides: Iterable[str]) -> str:
 
 
 def separate_settings(frame: pd.DataFrame) -> pd.DataFrame:
-    """Runs of one experiment with different settings (``debug=smoke`` next to a full run, another
-    ``epochs``) are never averaged as if they were seeds: each setting becomes its own method,
-    ``experiment [settings]``; the run with no extra setting (else the most common) keeps the plain name."""
+    """Runs of one experiment are never averaged as if they were seeds when they differ in setting
+    (``debug=smoke`` next to a full run, another ``epochs``) or in the simulations they trained on
+    (``trained_on``: a sweep before a change of the default training split next to one after it).
+    Each variant becomes its own method, ``experiment [settings; trained on ...]``: the run with no
+    extra setting (else the most common) keeps the plain name, and of its runs those that trained on
+    what the newest run (the last by name: sweep folders are dated) trained on. A job that left no
+    metrics.json has no config; it counts with the newest runs of its setting."""
     frame = frame.copy()
+    trained = frame["trained_on"] if "trained_on" in frame else pd.Series(None, index=frame.index, dtype=object)
     for experiment, runs in frame.groupby("experiment"):
         counts = runs["settings"].value_counts()
-        if len(counts) < 2:
-            continue
-        log.warning("experiment %s has runs with %d different settings; tabulated separately: %s",
-                    experiment, len(counts), list(counts.index))
         plain = "" if "" in counts.index else counts.index[0]
-        other = (frame["experiment"] == experiment) & (frame["settings"] != plain)
-        frame.loc[other, "experiment"] = [f"{experiment} [{s}]" for s in frame.loc[other, "settings"]]
+        labels: dict[Any, list[str]] = {index: [] if s == plain else [s] for index, s in runs["settings"].items()}
+        for _, variant in runs.groupby("settings"):
+            known = trained[variant.index].dropna()
+            if known.nunique() < 2:
+                continue
+            newest = known[variant.loc[known.index].sort_values("run", kind="stable").index].iloc[-1]
+            for index in known.index[known != newest]:
+                labels[index].append(f"trained on {known[index]}")
+        if len(counts) > 1:
+            log.warning("experiment %s has runs with %d different settings; tabulated separately: %s",
+                        experiment, len(counts), list(counts.index))
+        older = sorted({part for parts in labels.values() for part in parts if part.startswith("trained on ")})
+        if older:
+            log.warning("experiment %s has runs that trained on other simulations than its newest; tabulated "
+                        "separately: %s", experiment, older)
+        for index, parts in labels.items():
+            if parts:
+                frame.loc[index, "experiment"] = f"{experiment} [{'; '.join(parts)}]"
     return frame
 
 
