@@ -18,8 +18,9 @@ threads: 1
 trainer:
   num_sanity_val_steps: 0
 # The model runs at conf/model/loki.yaml's defaults; the committed runs
-# (results/runs/annotation_frequency/cpu-2026-12-22-{a,b,c,d}) are at them (sweeps/README.md,
-# "Tenth session" and "Eleventh session").
+# (results/runs/annotation_frequency/cpu-2026-12-23-{a,b,c,d}, sweeps/README.md "Eighteenth
+# session") are at the model's defaults of 2026-12-23 and trained on the `small` split alone,
+# before the training split gained traffic draws 2 and 3 (2026-12-24): to be rerun (profile=cpu).
 hydra:
   mode: MULTIRUN
   sweep:

@@ -18,10 +18,9 @@ threads: 1
 # N = 20) and changes no number (every epoch and every validation reseed, callbacks.EpochSeed).
 trainer:
   num_sanity_val_steps: 0
-# The committed LOKI rows (results/runs/table2_3/cpu-2026-12-21-loki: ours, ours_ic, ours_ic_sg) are
-# at the model's current defaults; the earlier ones (git history, 2026-12-18) averaged 1 velocity
-# for vehicles (conf/model/loki.yaml cv_k_vehicle, 3 since 2026-12-20). Those again, LOKI jobs only:
-#   python -m loki_exp --config-dir sweeps --config-name table2_3 +experiment=ours,ours_ic,ours_ic_sg model.cv_k_vehicle=1
+# The committed rows (results/runs/table2_3/cpu-2026-12-24b: every method, seeds 1-3) are at the
+# current defaults and training split (the `small` preset's with traffic draws 2 and 3, 2026-12-24);
+# the rows of the `small` split alone are kept in results/superseded/small_split/table2_3/.
 
 hydra:
   mode: MULTIRUN
