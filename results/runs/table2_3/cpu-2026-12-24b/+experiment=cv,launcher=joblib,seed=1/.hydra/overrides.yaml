@@ -1,0 +1,3 @@
+- +experiment=cv
+- seed=1
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=cv
+- seed=2
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=cv
+- seed=3
+- launcher=joblib

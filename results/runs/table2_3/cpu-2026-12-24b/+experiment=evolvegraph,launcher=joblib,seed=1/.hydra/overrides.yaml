@@ -1,0 +1,3 @@
+- +experiment=evolvegraph
+- seed=1
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=evolvegraph
+- seed=2
+- launcher=joblib

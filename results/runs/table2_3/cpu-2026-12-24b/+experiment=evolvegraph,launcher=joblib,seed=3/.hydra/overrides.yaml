@@ -1,0 +1,3 @@
+- +experiment=evolvegraph
+- seed=3
+- launcher=joblib

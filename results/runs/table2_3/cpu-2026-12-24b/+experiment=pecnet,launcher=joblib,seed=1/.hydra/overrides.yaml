@@ -1,0 +1,3 @@
+- +experiment=pecnet
+- seed=1
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=pecnet
+- seed=2
+- launcher=joblib

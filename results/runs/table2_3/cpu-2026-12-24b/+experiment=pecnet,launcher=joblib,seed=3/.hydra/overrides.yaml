@@ -1,0 +1,3 @@
+- +experiment=pecnet
+- seed=3
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=sgan
+- seed=1
+- launcher=joblib

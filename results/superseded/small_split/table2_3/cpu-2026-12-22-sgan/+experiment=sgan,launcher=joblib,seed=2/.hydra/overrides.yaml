@@ -1,0 +1,3 @@
+- +experiment=sgan
+- seed=2
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=sgan
+- seed=3
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=stgcnn
+- seed=1
+- launcher=joblib

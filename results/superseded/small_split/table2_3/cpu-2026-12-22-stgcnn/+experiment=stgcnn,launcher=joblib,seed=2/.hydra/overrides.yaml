@@ -1,0 +1,3 @@
+- +experiment=stgcnn
+- seed=2
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=stgcnn
+- seed=3
+- launcher=joblib

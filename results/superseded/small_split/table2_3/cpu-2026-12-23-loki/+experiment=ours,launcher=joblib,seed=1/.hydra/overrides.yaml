@@ -1,0 +1,3 @@
+- +experiment=ours
+- seed=1
+- launcher=joblib

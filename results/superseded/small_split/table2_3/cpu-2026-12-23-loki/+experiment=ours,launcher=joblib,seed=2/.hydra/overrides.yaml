@@ -1,0 +1,3 @@
+- +experiment=ours
+- seed=2
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=ours
+- seed=3
+- launcher=joblib

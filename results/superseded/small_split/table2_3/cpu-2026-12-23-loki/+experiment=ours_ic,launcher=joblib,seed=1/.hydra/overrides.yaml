@@ -1,0 +1,3 @@
+- +experiment=ours_ic
+- seed=1
+- launcher=joblib

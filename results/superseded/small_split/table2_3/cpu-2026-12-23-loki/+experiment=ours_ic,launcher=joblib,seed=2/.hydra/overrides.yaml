@@ -1,0 +1,3 @@
+- +experiment=ours_ic
+- seed=2
+- launcher=joblib

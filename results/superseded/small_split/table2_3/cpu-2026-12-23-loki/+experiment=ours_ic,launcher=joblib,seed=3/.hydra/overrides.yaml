@@ -1,0 +1,3 @@
+- +experiment=ours_ic
+- seed=3
+- launcher=joblib

@@ -1,0 +1,3 @@
+- +experiment=ours_ic_sg
+- seed=3
+- launcher=joblib
