@@ -143,20 +143,21 @@ def separate_settings(frame: pd.DataFrame) -> pd.DataFrame:
         counts = runs["settings"].value_counts()
         plain = "" if "" in counts.index else counts.index[0]
         labels: dict[Any, list[str]] = {index: [] if s == plain else [s] for index, s in runs["settings"].items()}
+        older: set[str] = set()
         for _, variant in runs.groupby("settings"):
             known = trained[variant.index].dropna()
             if known.nunique() < 2:
                 continue
-            newest = known[variant.loc[known.index].sort_values("run", kind="stable").index].iloc[-1]
+            newest = known[variant.loc[known.index].sort_values("run", kind="stable").index[-1]]
             for index in known.index[known != newest]:
                 labels[index].append(f"trained on {known[index]}")
+                older.add(known[index])
         if len(counts) > 1:
             log.warning("experiment %s has runs with %d different settings; tabulated separately: %s",
                         experiment, len(counts), list(counts.index))
-        older = sorted({part for parts in labels.values() for part in parts if part.startswith("trained on ")})
         if older:
             log.warning("experiment %s has runs that trained on other simulations than its newest; tabulated "
-                        "separately: %s", experiment, older)
+                        "separately: %s", experiment, sorted(older))
         for index, parts in labels.items():
             if parts:
                 frame.loc[index, "experiment"] = f"{experiment} [{'; '.join(parts)}]"
