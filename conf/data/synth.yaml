@@ -14,7 +14,7 @@ source:
   # traffic (LOKI main job on the training split 0.59x the constant-velocity reference for vehicles, on a
   # traffic draw 0.92x). Draw 2 from 2026-12-24's morning (2.4x the training windows, the same number of steps):
   # the draw 0.85x; draws 2 and 3 since that day's noon (3.9x, 4,294 windows): 0.81x, pedestrians' N = 20
-  # 3.6 % worse (loki_exp.models.loki docstring, "Training traffic").
+  # 3.6 % worse (docs/loki_model_choices.md, "Training traffic").
   # Draw 1 is the `evaluate --stage heldout_traffic` split: never train on it.
   extra_train_traffic_seeds: [2, 3]
   traffic_seed: null  # read a traffic draw on seed's networks instead of seed's scenarios (evaluate --stage heldout_traffic)

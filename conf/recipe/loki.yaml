@@ -2,7 +2,7 @@
 # Training recipe of the LOKI model on a CPU, included by every LOKI experiment (ours, ours_ic,
 # ours_ic_sg, ours_ic_oracle). The paper gives Adam at 1e-4 with batch 32 and no schedule; that
 # made 700 steps in the default 20 epochs and left the model behind constant velocity (issue 9,
-# loki_exp.models.loki docstring). Chosen on validation: Adam 1e-3 with a cosine decay to 0, 35
+# docs/loki_model_choices.md, "Agent frames"). Chosen on validation: Adam 1e-3 with a cosine decay to 0, 35
 # epochs, validated at the end (the cosine schedule's last epoch was the best of every 5-epoch
 # validation in three 25-epoch runs; 35 epochs validated once cost 904 s CPU against 849 s for 25
 # validated 5 times, and gave 2.608 / 0.485 m against 2.671 / 0.499 m ADE on vehicles / pedestrians).

@@ -3,7 +3,7 @@
 ``python results/probes/intention_bias_schedule/bias_schedule_probe.py RUN --stage val|heldout_traffic``
 
 The LOKI heads' reported intention is argmax(logits + b * one_hot(last observed action)) outside
-training (``persistence_bias``, models.loki docstring); b is one number for all 25 future steps. The
+training (``persistence_bias``, docs/loki_model_choices.md, "Persistence bias"); b is one number for all 25 future steps. The
 truth departs from the last observed action more often the further ahead a step lies, so a bias
 that suits step 1 may hide every change the heads foresee at step 25. This decodes a run once with
 both biases 0 (the trajectories are the same: the bias acts on the reported intentions only), keeps

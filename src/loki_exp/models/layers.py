@@ -61,7 +61,7 @@ class UniformMaskDropout(nn.Dropout):
     an element (~3 ns, one thread whatever the thread count) against the two 32-bit draws of the
     float64 uniform that torch's Bernoulli masks need (:class:`BernoulliDropout`, ~6 ns); in a LOKI
     training step the intention heads' 100 masks were ~10 % of the step (``benchmarks/op_times.py``;
-    the model docstring has the measured figures).
+    docs/loki_model_choices.md, "Dropout masks", has the measured figures).
     """
 
     def forward(self, x: Tensor) -> Tensor:
