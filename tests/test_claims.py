@@ -76,6 +76,24 @@ def test_ordering_counts_the_pairs_in_the_papers_order_and_places_the_reference(
     assert ordering["ours"].endswith("20/21 pairs in the paper's order")
 
 
+def test_ordering_scores_every_method_per_agent_unless_told_each_own_protocol(tmp_path: Path) -> None:
+    """S-GAN's joint protocol gives 1.70 m, its per-agent best of 20 1.25 m: per agent (the LOKI
+    paper's minADE-N, the default) it passes EvolveGraph, PECNet and S-STGCNN, so 17 of 21 pairs."""
+    root = tmp_path / "runs"
+    minade = {"ours_ic_sg": 1.0, "ours_ic": 1.1, "ours": 1.2, "evolvegraph": 1.3, "pecnet": 1.4, "cv": 1.5,
+              "stgcnn": 1.6}
+    for method, value in minade.items():
+        write_run(root, method, method, 1, test__N20__minADE__vehicle=value)
+    write_run(root, "sgan", "sgan", 1, protocol="joint", test__N20__minADE__vehicle=1.7,
+              test__N20__minADE_per_agent__vehicle=1.25)
+    runs = load_runs([root])
+    per_agent = row(claims.claims_table(runs), "Vehicles, minADE (N = 20)")
+    assert per_agent["mean"] == pytest.approx(17 / 21)
+    assert per_agent["ours"].startswith("Ours + IC + SG 1.00 < Ours + IC 1.10 < Ours 1.20 < S-GAN 1.25 < ")
+    own = row(claims.claims_table(runs, protocol=None), "Vehicles, minADE (N = 20)")
+    assert own["mean"] == pytest.approx(20 / 21) and own["ours"].split(";")[0].endswith("S-GAN 1.70")
+
+
 def test_horizon_and_sampling_claims_read_the_full_models_step_accuracies(tmp_path: Path) -> None:
     root = tmp_path / "runs"
     for seed, drop in ((1, 0.2), (2, 0.4)):

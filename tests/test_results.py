@@ -58,6 +58,25 @@ def test_table3_names_protocols_and_rescoring_uses_the_protocol_keys(runs_dir: P
     assert joint.loc["Pedestrians", ("Ours", "minADE")] == "1.50 ± 0.00"  # base + 0.5 in both seeds
 
 
+def test_cli_scores_table3_per_agent_for_every_method_and_keeps_each_own_protocol_apart(runs_dir: Path,
+                                                                                        tmp_path: Path) -> None:
+    """Table 3 is the LOKI paper's minADE-N for every method (PECNet's per-agent 0.8, not its endpoint
+    protocol's 0.9), the own-protocol table the methods' own; ``--protocol own`` makes that Table 3."""
+    out = tmp_path / "out"
+    assert main([str(runs_dir), "--out", str(out)]) == 0
+    table3 = pd.read_csv(out / "tables" / "table3_n20.csv")
+    pecnet = table3[(table3.experiment == "pecnet") & (table3.category == "vehicle") & (table3.metric == "minADE")]
+    assert pecnet["mean"].tolist() == [pytest.approx(0.8)] and pecnet["protocol"].tolist() == ["per_agent"]
+    own = pd.read_csv(out / "tables" / "table3_n20_own_protocols.csv")
+    pecnet = own[(own.experiment == "pecnet") & (own.category == "vehicle") & (own.metric == "minADE")]
+    assert pecnet["mean"].tolist() == [pytest.approx(0.9)] and pecnet["protocol"].tolist() == ["endpoint"]
+    assert "best of N under the per_agent protocol" in (out / "tables" / "table3_n20.md").read_text()
+    assert main([str(runs_dir), "--out", str(tmp_path / "own"), "--protocol", "own"]) == 0
+    assert (tmp_path / "own" / "tables" / "table3_n20.csv").read_bytes() == \
+        (out / "tables" / "table3_n20_own_protocols.csv").read_bytes()
+    assert not (tmp_path / "own" / "tables" / "table3_n20_own_protocols.csv").exists()
+
+
 def test_annotation_frequency_and_ethucy_tables(runs_dir: Path) -> None:
     runs = load_runs([runs_dir])
     freq = tables.annotation_frequency_table(runs)

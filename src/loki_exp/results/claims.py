@@ -29,8 +29,8 @@ from loki_exp.data import schema
 from loki_exp.metric_keys import metric_key, parse, step_prefix
 from loki_exp.results.collect import complete
 from loki_exp.results.published import PUBLISHED_LOKI
-from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, expected_seeds, method_label, run_value, \
-    table_runs
+from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, LOKI_PROTOCOL, expected_seeds, method_label, \
+    protocol_key, run_value, table_runs
 
 #: The paper's ordering of Table 3's vehicle minADE, best first.
 PAPER_ORDER: tuple[str, ...] = ("ours_ic_sg", "ours_ic", "ours", "pecnet", "evolvegraph", "stgcnn", "sgan")
@@ -112,14 +112,14 @@ def paper_gain(n: int, before: str, after: str, category: str) -> float:
     return 100.0 * (table[before][category][0] - table[after][category][0]) / table[before][category][0]
 
 
-def ade_key(stage: str, n: int, category: str) -> str:
-    """ADE for one sample, minADE for several (the run's own best-of-N protocol)."""
-    return metric_key(stage, n, "ADE" if n == 1 else "minADE", category)
+def ade_key(stage: str, n: int, category: str, protocol: str | None = None) -> Callable[[pd.Series], str]:
+    """Per run, ADE for one sample, minADE for several under ``protocol`` (None: the run's own)."""
+    return protocol_key(stage, n, "ADE" if n == 1 else "minADE", category, protocol)
 
 
-def ordering_claim(runs: pd.DataFrame, stage: str, n_multi: int, expected: int) -> Claim:
+def ordering_claim(runs: pd.DataFrame, stage: str, n_multi: int, expected: int, protocol: str | None) -> Claim:
     """Claim 1: Table 3's ordering of the methods on vehicles (N = 20), and where the reference falls."""
-    key = ade_key(stage, n_multi, "vehicle")
+    key = ade_key(stage, n_multi, "vehicle", protocol)
     means = {m: seed_values(runs, m, key) for m in PAPER_ORDER + (REFERENCE,)}
     paper = " < ".join(f"{method_label(m)} {PUBLISHED_LOKI[20][m]['vehicle'][0]:.2f}" for m in PAPER_ORDER)
     claim = f"Vehicles, minADE (N = {n_multi}): {' < '.join(method_label(m) for m in PAPER_ORDER)}"
@@ -141,11 +141,11 @@ def ordering_claim(runs: pd.DataFrame, stage: str, n_multi: int, expected: int) 
 
 
 def gain_claims(runs: pd.DataFrame, stage: str, n: int, before: str, after: str, what: str,
-                expected: int) -> list[Claim]:
+                expected: int, protocol: str | None) -> list[Claim]:
     """Per category, how much ``after`` improves on ``before`` ((min)ADE, %), against the paper's gain."""
     claims = []
     for category in schema.CATEGORIES:
-        key = ade_key(stage, n, category)
+        key = ade_key(stage, n, category, protocol)
         values = paired(relative_gain, seed_values(runs, before, key), seed_values(runs, after, key))
         paper = paper_gain(20 if n > 1 else 1, before, after, category)
         text = f"{what} improves {'ADE' if n == 1 else 'minADE'} (N = {n}): {CATEGORY_LABELS[category]}"
@@ -221,7 +221,7 @@ def frequency_claims(runs: pd.DataFrame, stage: str, expected: int) -> list[Clai
     return claims
 
 
-def linearity_claim(runs: pd.DataFrame, key: str, expected: int) -> Claim:
+def linearity_claim(runs: pd.DataFrame, key: Callable[[pd.Series], str], expected: int) -> Claim:
     """R^2 of a line through the vehicles' mean ADE against the annotation frequency (every frequency run)."""
     oracle = complete(runs[runs["experiment"] == ORACLE])
     claim = f"ADE worsens roughly linearly as the frequency drops: vehicles (R^2 of a line, >= {LINEAR_R2} holds)"
@@ -239,15 +239,17 @@ def linearity_claim(runs: pd.DataFrame, key: str, expected: int) -> Claim:
                  n=fewest, expected=expected)
 
 
-def claims_table(runs: pd.DataFrame, stage: str = "test", n_multi: int = 20) -> pd.DataFrame:
-    """Every claim as a row (numbered from 1): the text columns and the numeric mean, std, n, expected."""
+def claims_table(runs: pd.DataFrame, stage: str = "test", n_multi: int = 20,
+                 protocol: str | None = LOKI_PROTOCOL) -> pd.DataFrame:
+    """Every claim as a row (numbered from 1): the text columns and the numeric mean, std, n, expected;
+    N > 1 figures under ``protocol`` for every method (None: each run's own), as Table 3."""
     trajectory = table_runs(runs)
     expected = expected_seeds(trajectory)
-    rows: list[Claim] = [ordering_claim(trajectory, stage, n_multi, expected)]
+    rows: list[Claim] = [ordering_claim(trajectory, stage, n_multi, expected, protocol)]
     for n in (1, n_multi):
-        gains = gain_claims(trajectory, stage, n, "ours", "ours_ic", "Intention conditioning", expected)
+        gains = gain_claims(trajectory, stage, n, "ours", "ours_ic", "Intention conditioning", expected, protocol)
         rows += gains + [largest_gain_claim(gains, n, expected)]
-    rows += gain_claims(trajectory, stage, n_multi, "ours_ic", "ours_ic_sg", "The scene graph", expected)
+    rows += gain_claims(trajectory, stage, n_multi, "ours_ic", "ours_ic_sg", "The scene graph", expected, protocol)
     rows += horizon_claims(trajectory, stage, n_multi, expected)
     rows.append(sampling_claim(trajectory, stage, n_multi, expected))
     oracle = runs[runs["experiment"] == ORACLE]

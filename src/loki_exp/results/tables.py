@@ -1,8 +1,9 @@
 """The paper's tables from the runs' DataFrame: mean ± std over seeds, in Markdown, LaTeX and CSV.
 
 * Tables 2 and 3 (:func:`trajectory_table`): (min)ADE/FDE per category (rows) and method (columns)
-  for N = 1 and N = 20 on the LOKI-format data; each method's best-of-N protocol is named in a row
-  (or every method is re-scored under one protocol, ``protocol=``, from the ``minADE_<p>`` keys).
+  for N = 1 and N = 20 on the LOKI-format data; at N > 1 every method is scored under one protocol,
+  ``protocol=`` (from the ``minADE_<p>`` keys; :data:`LOKI_PROTOCOL` for the paper's tables), or,
+  with ``protocol=None``, each under its own, and the protocol is named in a row.
 * The intention table (:func:`intention_table`): accuracy and balanced accuracy per agent type, of
   the most likely sample (N = 1, z = 0) and of the sample the ground truth selects (N = 20).
 * The extra-metrics table (:func:`extra_metrics_table`): miss rate at 2 m, Brier-minFDE, KDE NLL.
@@ -31,6 +32,12 @@ from loki_exp.metric_keys import best_of_names, metric_key, sample_settings, set
 from loki_exp.results.collect import complete
 from loki_exp.data.schema import ETHUCY_SPLITS
 from loki_exp.results.published import PUBLISHED_ETHUCY
+
+#: The LOKI paper's minADE-N / minFDE-N (§5.1: "the minimum ADE and FDE out of N future trajectories
+#: predicted at test-time", per agent), under which its Table 3 compares every method. The baselines'
+#: own protocols (S-GAN's best sample per scene, PECNet's sample chosen by its endpoint) are how their
+#: papers scored ETH/UCY; scoring LOKI per agent and a baseline jointly would compare two metrics.
+LOKI_PROTOCOL = "per_agent"
 
 CATEGORY_LABELS: dict[str, str] = {
     "pedestrian": "Pedestrians", "vehicle": "Vehicles", "lane_change": "Lane Change", "turn": "Turn", "all": "All"}
