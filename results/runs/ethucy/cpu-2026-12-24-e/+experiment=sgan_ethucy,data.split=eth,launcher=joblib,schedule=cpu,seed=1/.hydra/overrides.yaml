@@ -1,0 +1,5 @@
+- +experiment=sgan_ethucy
+- data.split=eth
+- seed=1
+- schedule=cpu
+- launcher=joblib
