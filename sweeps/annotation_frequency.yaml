@@ -20,7 +20,8 @@ trainer:
 # The model runs at conf/model/loki.yaml's defaults; the committed runs
 # (results/runs/annotation_frequency/cpu-2026-12-23-{a,b,c,d}, sweeps/README.md "Eighteenth
 # session") are at the model's defaults of 2026-12-23 and trained on the `small` split alone,
-# before the training split gained traffic draws 2 and 3 (2026-12-24): to be rerun (profile=cpu).
+# before the training split gained traffic draws 2 and 3 (2026-12-24): being rerun (profile=cpu;
+# results/in_progress/annotation_frequency/cpu-2026-12-24-af, sweeps/README.md "Status").
 hydra:
   mode: MULTIRUN
   sweep:

@@ -1,0 +1,4 @@
+- +experiment=ours_ic_oracle
+- model.oracle_intention_hz=2.5
+- seed=2
+- launcher=joblib
