@@ -1,0 +1,1 @@
+- +experiment=ours_ic_sg
