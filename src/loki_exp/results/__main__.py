@@ -56,10 +56,10 @@ def trajectory_tables(runs: pd.DataFrame, out: Path, stage: str, protocol: str |
         return []
     notes = tables.missing_notes(table_runs)
     n_multi = tables.max_samples(tables.complete(table_runs), stage)
-    versions = [(1, "table2_n1", "Table 2: ADE/FDE (m), N = 1", None),
-                (n_multi, "table3_n20", f"Table 3: minADE/minFDE (m), N = {n_multi}", protocol)]
+    table3 = f"Table 3: minADE/minFDE (m), N = {n_multi}"
+    versions = [(1, "table2_n1", "Table 2: ADE/FDE (m), N = 1", None), (n_multi, "table3_n20", table3, protocol)]
     if protocol is not None:
-        versions.append((n_multi, "table3_n20_own_protocols", f"Table 3: minADE/minFDE (m), N = {n_multi}", None))
+        versions.append((n_multi, "table3_n20_own_protocols", table3, None))
     written: list[Path] = []
     for n, name, title, version_protocol in versions:
         long = tables.trajectory_table(runs, n, stage, version_protocol)
