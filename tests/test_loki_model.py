@@ -14,7 +14,8 @@ from loki_exp.data import schema
 from loki_exp.data.batch import SceneBatch, collate_scenes
 from loki_exp.models.goal_cvae import GoalCVAE
 from loki_exp.models.goal_selection import kmeans_goals
-from loki_exp.models.loki import IntentionRows, LokiModel, inverse_frequency_weights, oracle_intentions
+from loki_exp.models.loki import LokiModel, inverse_frequency_weights, oracle_intentions
+from loki_exp.models.scene_graph_decoder import IntentionRows
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
