@@ -18,10 +18,9 @@ threads: 1
 trainer:
   num_sanity_val_steps: 0
 # The model runs at conf/model/loki.yaml's defaults; the committed runs
-# (results/runs/annotation_frequency/cpu-2026-12-23-{a,b,c,d}, sweeps/README.md "Eighteenth
-# session") are at the model's defaults of 2026-12-23 and trained on the `small` split alone,
-# before the training split gained traffic draws 2 and 3 (2026-12-24): being rerun (profile=cpu;
-# results/in_progress/annotation_frequency/cpu-2026-12-24-af, sweeps/README.md "Status").
+# (results/runs/annotation_frequency/cpu-2026-12-24-af, sweeps/README.md "Thirty-third session")
+# trained on the `small` split with traffic draws 2 and 3, as the main job; the `small` split's
+# runs before them are in results/superseded/small_split/annotation_frequency.
 hydra:
   mode: MULTIRUN
   sweep:

@@ -11,7 +11,7 @@ import pytest
 from loki_exp.results import claims
 from loki_exp.results.__main__ import main
 from loki_exp.results.collect import load_runs
-from results_fixture import write_run
+from results_fixture import GROUPS, write_run
 
 
 def row(table: pd.DataFrame, text: str) -> pd.Series:
@@ -114,19 +114,26 @@ def test_horizon_and_sampling_claims_read_the_full_models_step_accuracies(tmp_pa
 
 
 def test_frequency_claims_fit_a_line_through_the_mean_ade(tmp_path: Path) -> None:
-    """ADE = 1 + 0.1 (5 - hz) m in every category: +40 % at 1 Hz, equal for pedestrians, R^2 = 1."""
+    """ADE = 1 + 0.1 (5 - hz) m in every category: +40 % at 1 Hz, equal for pedestrians, R^2 = 1;
+    minADE-20 = 0.5 + 0.02 (5 - hz) m: +16 % at 1 Hz, slope -20 mm per Hz (its own rows)."""
     root = tmp_path / "runs"
     for hz in (5.0, 2.5, 1.0):
+        multi = 0.5 + 0.02 * (5 - hz)
+        n20 = {f"test__N20__minADE{suffix}__{group}": multi for group in GROUPS for suffix in ("", "_per_agent")}
         for seed in (1, 2):
-            write_run(root, f"oracle_{hz}_{seed}", "ours_ic_oracle", seed, oracle_hz=hz, base=1 + 0.1 * (5 - hz))
+            write_run(root, f"oracle_{hz}_{seed}", "ours_ic_oracle", seed, oracle_hz=hz, base=1 + 0.1 * (5 - hz), **n20)
     write_run(root, "cv", "cv", 1)  # a finished Table 2 run, so the table is written
     table = claims.claims_table(load_runs([root]))
     lane = row(table, "worsen ADE (N = 1): Lane Change")
     assert lane["mean"] == pytest.approx(40.0) and lane["holds"] == claims.YES and lane["expected"] == 2
-    assert row(table, "pedestrians less than vehicles")["holds"] == claims.NOISE  # 0 points either way
-    line = row(table, "roughly linearly")
+    assert row(table, "pedestrians less than vehicles, N = 1")["holds"] == claims.NOISE  # 0 points either way
+    line = row(table, "ADE (N = 1) worsens roughly linearly")
     assert line["mean"] == pytest.approx(1.0) and line["holds"] == claims.YES
     assert line["ours"] == "R^2 1.00 over 3 frequencies, slope -100 mm per Hz"
+    turn = row(table, "worsen minADE (N = 20): Turn")
+    assert turn["mean"] == pytest.approx(16.0) and turn["holds"] == claims.YES
+    assert row(table, "pedestrians less than vehicles, N = 20")["holds"] == claims.NOISE
+    assert row(table, "minADE (N = 20) worsens roughly linearly")["ours"] == "R^2 1.00 over 3 frequencies, slope -20 mm per Hz"
     assert main([str(root), "--out", str(tmp_path / "out")]) == 0
     markdown = (tmp_path / "out" / "tables" / "claims.md").read_text()
     assert "| 1   | Vehicles, minADE (N = 20)" in markdown and "missing: Ours + IC + SG" in markdown

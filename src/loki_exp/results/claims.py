@@ -204,27 +204,29 @@ def sampling_claim(runs: pd.DataFrame, stage: str, n_multi: int, expected: int) 
     return claim
 
 
-def frequency_claims(runs: pd.DataFrame, stage: str, expected: int) -> list[Claim]:
-    """Oracle intentions at 1 Hz instead of 5 Hz: worse ADE (N = 1) for vehicles, lane change and turn,
-    less so for pedestrians; roughly linear in the frequency (the paper's annotation-frequency figure)."""
-    key = {c: ade_key(stage, 1, c) for c in schema.CATEGORIES}
+def frequency_claims(runs: pd.DataFrame, stage: str, n: int, expected: int, protocol: str | None) -> list[Claim]:
+    """Oracle intentions at 1 Hz instead of 5 Hz: worse (min)ADE at N = ``n`` for vehicles, lane change
+    and turn, less so for pedestrians; roughly linear in the frequency (the paper's annotation-frequency
+    figure, whose "ADE" names no N: rows for N = 1 and N = 20, as Tables 2 and 3)."""
+    metric = "ADE" if n == 1 else "minADE"
+    key = {c: ade_key(stage, n, c, protocol) for c in schema.CATEGORIES}
     increase = {c: paired(lambda full, low: 100.0 * (low - full) / full, seed_values(runs, ORACLE, key[c], FULL_HZ),
                           seed_values(runs, ORACLE, key[c], LOWEST_HZ)) for c in schema.CATEGORIES}
-    claims = [summary_claim(f"Oracle intentions at {LOWEST_HZ:g} Hz instead of {FULL_HZ:g} Hz worsen ADE (N = 1): "
+    claims = [summary_claim(f"Oracle intentions at {LOWEST_HZ:g} Hz instead of {FULL_HZ:g} Hz worsen {metric} (N = {n}): "
                             f"{CATEGORY_LABELS[c]}", "worse, mostly lane change and turn (annotation-frequency figure)", increase[c], 1.0,
                             expected) for c in ("vehicle",) + NONLINEAR]
-    claims.append(summary_claim("... and pedestrians less than vehicles (vehicle increase minus pedestrian increase)",
+    claims.append(summary_claim(f"... and pedestrians less than vehicles, N = {n} (vehicle increase minus pedestrian increase)",
                                 "pedestrians not affected much (annotation-frequency figure)",
                                 paired(lambda v, p: v - p, increase["vehicle"], increase["pedestrian"]), 1.0, expected,
                                 unit=" points"))
-    claims.append(linearity_claim(runs, key["vehicle"], expected))
+    claims.append(linearity_claim(runs, key["vehicle"], f"{metric} (N = {n})", expected))
     return claims
 
 
-def linearity_claim(runs: pd.DataFrame, key: Callable[[pd.Series], str], expected: int) -> Claim:
-    """R^2 of a line through the vehicles' mean ADE against the annotation frequency (every frequency run)."""
+def linearity_claim(runs: pd.DataFrame, key: Callable[[pd.Series], str], metric: str, expected: int) -> Claim:
+    """R^2 of a line through the vehicles' mean ``metric`` against the annotation frequency (every frequency run)."""
     oracle = complete(runs[runs["experiment"] == ORACLE])
-    claim = f"ADE worsens roughly linearly as the frequency drops: vehicles (R^2 of a line, >= {LINEAR_R2} holds)"
+    claim = f"{metric} worsens roughly linearly as the frequency drops: vehicles (R^2 of a line, >= {LINEAR_R2} holds)"
     hz = sorted(set(oracle["oracle_intention_hz"].dropna().astype(float)))
     means = [seed_values(runs, ORACLE, key, h).mean() for h in hz]
     if len(hz) < 3:
@@ -253,7 +255,8 @@ def claims_table(runs: pd.DataFrame, stage: str = "test", n_multi: int = 20,
     rows += horizon_claims(trajectory, stage, n_multi, expected)
     rows.append(sampling_claim(trajectory, stage, n_multi, expected))
     oracle = runs[runs["experiment"] == ORACLE]
-    rows += frequency_claims(runs, stage, expected_seeds(oracle))
+    for n in (1, n_multi):
+        rows += frequency_claims(runs, stage, n, expected_seeds(oracle), protocol)
     table = pd.DataFrame([asdict(c) for c in rows])
     table.index = pd.RangeIndex(1, len(table) + 1, name="#")
     return table

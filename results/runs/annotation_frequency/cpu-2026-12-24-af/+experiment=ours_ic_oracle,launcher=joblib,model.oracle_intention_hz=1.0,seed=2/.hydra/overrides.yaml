@@ -1,0 +1,4 @@
+- +experiment=ours_ic_oracle
+- model.oracle_intention_hz=1.0
+- seed=2
+- launcher=joblib
