@@ -14,6 +14,9 @@ figure. The verdict (:func:`verdict`) is one of
 
 With one seed there is no std: the verdict is the sign alone and says ``(1 seed)``. Nothing here is
 tuned: the statistics are fixed in advance and read the test split only (``stage=`` to read another).
+One addition came after a reading: the annotation-frequency claim's N = 20 rows, written on
+2026-12-24 once its N = 1 rows had been read on that day's sweep (the paper's figure says "ADE"
+without an N; README, claim 5').
 """
 
 from __future__ import annotations
