@@ -2,7 +2,7 @@
 # next to the published numbers (reference/baselines.md §1), each with its best-of-20 protocol.
 #   python -m loki_exp --config-dir sweeps --config-name ethucy profile_ethucy=cpu   # smoke | cpu | paper
 #   python -m loki_exp.results multirun/ethucy --out results_out
-# Runs: 4 methods x 5 splits x seeds (smoke 4, cpu 20, paper 60).
+# Runs: 4 methods and the constant-velocity reference x 5 splits x seeds (smoke 5, cpu 25, paper 75).
 defaults:
   - config
   - _self_
@@ -19,5 +19,5 @@ hydra:
     dir: multirun/ethucy/${now:%Y-%m-%d_%H-%M-%S_%f}
   sweeper:
     params:
-      +experiment: sgan_ethucy,stgcnn_ethucy,pecnet_ethucy,evolvegraph_ethucy
+      +experiment: sgan_ethucy,stgcnn_ethucy,pecnet_ethucy,evolvegraph_ethucy,cv_ethucy
       data.split: eth,hotel,univ,zara1,zara2

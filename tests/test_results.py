@@ -28,6 +28,8 @@ def runs_dir(tmp_path: Path) -> Path:
     write_run(root, "oracle_2.5", "ours_ic_oracle_2.5hz", 1, oracle_hz=2.5, **{"test__N1__ADE__vehicle": 2.4})
     write_run(root, "sgan_eth", "sgan_ethucy", 1, protocol="joint", data="ethucy", split="eth",
               **{"test__N20__minADE__all": 0.75, "test__N20__minFDE__all": 1.45})
+    write_run(root, "cv_eth", "cv_ethucy", 1, data="ethucy", split="eth",
+              **{"test__N20__minADE__all": 0.96, "test__N20__minFDE__all": 2.14})
     return root
 
 
@@ -84,11 +86,15 @@ def test_annotation_frequency_and_ethucy_tables(runs_dir: Path) -> None:
     assert vehicle["hz"].tolist() == [5.0, 2.5] and vehicle["mean"].tolist() == [2.0, 2.4]
     eth = tables.ethucy_table(runs)
     assert tables.annotation_frequency_wide(freq, " ± ").loc["ADE (N = 1): Vehicles", "5 Hz"] == "2.00"
-    assert eth.loc["sgan_ethucy", "eth"] == "0.75/1.45" and eth.loc["sgan_ethucy", "hotel"] == "-"
-    assert eth.loc["sgan_ethucy", "AVG"] == "-"  # not all five splits
+    assert eth.loc["S-GAN", "eth"] == "0.75/1.45" and eth.loc["S-GAN", "hotel"] == "-"
+    assert eth.loc["S-GAN", "AVG"] == "-"  # not all five splits
     assert eth.loc["Social-STGCNN (paper Tab. 1)", "AVG"] == "0.44/0.75"
     assert eth.loc["S-GAN 20V-20 (repo MODEL_ZOO)", "AVG"] == "0.48/0.96"  # (0.71+0.48+0.56+0.34+0.31)/5
-    assert eth.loc["sgan_ethucy", "protocol"] == "joint"
+    assert eth.loc["S-GAN", "protocol"] == "joint"
+    # the reference first, named as one; one forecast, so no best-of-N protocol applies to it
+    assert list(eth.index[:2]) == ["Constant velocity (reference)", "S-GAN"]
+    assert eth.loc["Constant velocity (reference)", "eth"] == "0.96/2.14"
+    assert eth.loc["Constant velocity (reference)", "protocol"] == "single forecast"
 
 
 def test_cli_writes_markdown_latex_csv_and_figures(runs_dir: Path, tmp_path: Path) -> None:
@@ -100,7 +106,7 @@ def test_cli_writes_markdown_latex_csv_and_figures(runs_dir: Path, tmp_path: Pat
     assert "0.60 ± 0.14" in (out / "tables" / "table2_n1.md").read_text()
     assert r"0.60 $\pm$ 0.14" in (out / "tables" / "table2_n1.tex").read_text()
     assert (out / "figures" / "annotation_frequency.png").stat().st_size > 1000
-    assert len(pd.read_csv(out / "runs.csv")) == 6
+    assert len(pd.read_csv(out / "runs.csv")) == 7
     assert not (out / "tables" / "intention.md").exists()  # no method predicts intentions
     assert not (out / "tables" / "extra_metrics.md").exists()  # runs older than those metrics
 

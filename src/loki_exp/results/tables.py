@@ -53,6 +53,10 @@ METHOD_LABELS: dict[str, str] = {
 INTENTION_SETTINGS: dict[str, str] = {"single": "N = 1: most likely sample (z = 0)",
                                       "multi": "N = {n}: sample selected by the ground truth"}
 MISSING, NOT_APPLICABLE = "missing", "-"
+#: The ETH/UCY sweep's experiments are the methods' names with this suffix (``sgan_ethucy``).
+ETHUCY_SUFFIX = "_ethucy"
+#: The constant-velocity reference: one forecast, so every best-of-N protocol scores it alike.
+REFERENCE_METHOD, SINGLE_FORECAST = "cv", "single forecast"
 
 
 def method_label(experiment: str) -> str:
@@ -336,8 +340,9 @@ def ethucy_table(runs: pd.DataFrame, stage: str = "test") -> pd.DataFrame:
     table = pd.DataFrame(columns=columns, dtype=object)
     if not complete(eth).empty:
         n = max_samples(complete(eth), stage)
-        for experiment in ordered_methods(eth["experiment"]):
-            runs_e = eth[eth["experiment"] == experiment]
+        methods = {experiment.removesuffix(ETHUCY_SUFFIX): experiment for experiment in eth["experiment"].unique()}
+        for method in ordered_methods(list(methods)):
+            runs_e = eth[eth["experiment"] == methods[method]]
             expected = expected_seeds(runs_e)
             cells, means = [], []
             for split in ETHUCY_SPLITS:
@@ -353,7 +358,8 @@ def ethucy_table(runs: pd.DataFrame, stage: str = "test") -> pd.DataFrame:
                     f" ({len(runs_s)} seeds)" if len(runs_s) > 1 else ""
                 cells.append(f"{ade.mean():.2f}/{fde.mean():.2f}{note}")
             avg = NOT_APPLICABLE if len(means) < len(ETHUCY_SPLITS) else "{:.2f}/{:.2f}".format(*np.mean(means, axis=0))
-            table.loc[method_label(experiment)] = cells + [avg, runs_e["protocol"].iloc[0], "this rerun"]
+            protocol = SINGLE_FORECAST if method == REFERENCE_METHOD else runs_e["protocol"].iloc[0]
+            table.loc[method_label(method)] = cells + [avg, protocol, "this rerun"]
     for name, (protocol, numbers) in PUBLISHED_ETHUCY.items():
         cells = [f"{numbers[s][0]:.2f}/{numbers[s][1]:.2f}" for s in ETHUCY_SPLITS]
         avg = np.mean([numbers[s] for s in ETHUCY_SPLITS], axis=0)
