@@ -17,6 +17,7 @@ from hydra import compose, initialize_config_dir
 
 from loki_exp.__main__ import main as hydra_main
 from loki_exp.evaluate import main as evaluate_main
+from loki_exp.pipeline import check_schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -334,10 +335,13 @@ def test_sweep_files_compose_and_name_existing_experiments(sweep: str, profile: 
         assert params.debug in ("smoke", "limit")
     if sweep == "ethucy" and profile == "cpu":
         assert params.schedule == "cpu"
+    for experiment in params["+experiment"].split(","):  # each job's schedule= selects one of its own
+        check_schedule(composed(f"+experiment={experiment}", f"schedule={params.get('schedule', 'paper')}"))
 
 
 ETHUCY_SCHEDULES = {  # experiment: (paper epochs, cpu epochs)
-    "sgan_ethucy": (300, 60), "stgcnn_ethucy": (250, 250), "pecnet_ethucy": (650, 100), "evolvegraph_ethucy": (120, 5)}
+    "sgan_ethucy": (300, 60), "stgcnn_ethucy": (250, 250), "pecnet_ethucy": (650, 100), "evolvegraph_ethucy": (120, 5),
+    "cv_ethucy": (0, 0)}
 
 
 @pytest.mark.parametrize("experiment", sorted(ETHUCY_SCHEDULES))

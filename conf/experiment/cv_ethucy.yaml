@@ -8,4 +8,7 @@ defaults:
   - override /model: cv
 
 experiment_name: cv_ethucy
-epochs: 0
+schedules:  # the sweep's profiles pick one; neither trains anything
+  paper: {epochs: 0}
+  cpu: {epochs: 0}
+epochs: ${schedules.${schedule}.epochs}
