@@ -51,12 +51,12 @@ def test_experiment_lr_defaults_reach_the_optimiser() -> None:
 
 def test_schedule_on_an_experiment_without_schedules_is_an_error_naming_those_with_them() -> None:
     with_schedules = experiments_with_schedules()
-    assert with_schedules == ["evolvegraph_ethucy", "pecnet_ethucy", "sgan_ethucy", "stgcnn_ethucy"]
+    assert with_schedules == ["cv_ethucy", "evolvegraph_ethucy", "pecnet_ethucy", "sgan_ethucy", "stgcnn_ethucy"]
     with pytest.raises(ValueError) as err:
         check_schedule(composed("+experiment=sgan", "schedule=cpu"))
     assert str(err.value) == (
         "schedule=cpu but experiment 'sgan' defines no schedules: (it would change nothing); experiments "
-        "with schedules: evolvegraph_ethucy, pecnet_ethucy, sgan_ethucy, stgcnn_ethucy")
+        "with schedules: cv_ethucy, evolvegraph_ethucy, pecnet_ethucy, sgan_ethucy, stgcnn_ethucy")
     check_schedule(composed("+experiment=sgan"))  # the default schedule is fine everywhere
     check_schedule(composed("+experiment=sgan_ethucy", "schedule=cpu"))
     with pytest.raises(ValueError, match=r"schedule=fast; experiment 'sgan_ethucy' has schedules \['cpu', 'paper'\]"):
