@@ -149,6 +149,29 @@ def test_teacher_forcing_per_agent_type_picks_each_agents_decoder_goal(monkeypat
     torch.testing.assert_close(seen[0][~is_ped], mode[~is_ped])
 
 
+def test_pedestrians_own_mode_weight_drops_only_their_mode_error():
+    """pedestrian_alpha_mode = 0 at alpha_mode = 1: the total is the one without the term plus the
+    vehicles' squared z = 0 goal errors, summed and divided by every loss agent with a goal."""
+    batch = make_batch(seed=4)
+    is_ped = batch.agent_type == schema.PEDESTRIAN
+    assert is_ped.any() and (~is_ped).any()
+
+    def total(**kwargs) -> torch.Tensor:
+        net = model(**kwargs).train()
+        torch.manual_seed(7)
+        return net.loss(batch)["total"]
+
+    net = model()
+    with torch.no_grad():
+        frame, cv_step = net.frames(batch)
+        context = net.encode_observation(batch, frame)
+        error = (net.goal_proposal.sample(context, 1, 0.0)[0] - net.ground_truth_goal(batch, frame, cv_step)).pow(2).sum(-1)
+    mask = batch.has_loss & batch.fut_valid[:, -1]
+    vehicles_only = error[mask & ~is_ped].sum() / mask.sum()
+    torch.testing.assert_close(total(alpha_mode=1.0, pedestrian_alpha_mode=0.0), total(alpha_mode=0.0) + vehicles_only)
+    torch.testing.assert_close(total(alpha_mode=1.0, pedestrian_alpha_mode=1.0), total(alpha_mode=1.0))
+
+
 def test_euclidean_mode_distance_is_the_root_of_the_squared_one_for_one_agent():
     batch = make_batch(seed=5, num_scenes=1, num_agents=1, num_roads=1)
     squared, euclidean = (model(mode_distance=d).train().loss(batch)["gpn_mode"] for d in ("squared", "euclidean"))

@@ -19,6 +19,7 @@ lambda_traj: 200.0  # lambda_3
 alpha_kl: 4.0  # alpha_1; the paper's 1 in units it does not give; 4 chosen on validation over 1, 8, 16 (docs/loki_model_choices.md, "KL weight")
 alpha_goal: 1.0  # alpha_2
 alpha_mode: 1.0  # beyond the paper: ||D(c, z=0) - G||^2, so the N = 1 goal is the conditional mean
+pedestrian_alpha_mode: null  # the pedestrians' own weight of that term (null: alpha_mode; 0 measured worse for their N = 20, docs/loki_model_choices.md, "The N = 1 goal")
 mode_distance: squared  # of that term: squared (the conditional mean) | euclidean (the geometric median, FDE-optimal)
 position_weight: 0.0  # beyond the paper: L_traj += w * mean ||P - P_hat|| over the future positions
 intention_goal: decoder  # intention loss on the trajectory's decode (decoder: the paper) or on a second copy decoded from the z = 0 goal (mode)

@@ -47,7 +47,8 @@ benchmark, ``small`` preset; N = 1 ADE, vehicles / pedestrians, unless stated):
   errors count in the loss (docs/loki_model_choices.md, "Units per agent type").
 * **The N = 1 goal** (``alpha_mode`` 1, beyond the paper's L_GPN): ||D(c, z = 0) − G||² is added to L_GPN,
   so the z = 0 goal is trained as the conditional mean; without it, on validation, 3.261 / 0.503 m
-  against 2.547 / 0.458 m (docs/loki_model_choices.md, "The N = 1 goal").
+  against 2.547 / 0.458 m; ``pedestrian_alpha_mode`` weighs the pedestrians' term apart (null: the
+  same; 0 made their N = 20 3.7 % worse; docs/loki_model_choices.md, "The N = 1 goal").
 * **KL weight** (``alpha_kl`` = α1 = 4; paper: 1, in units of G it does not give): 4 is the weight that
   costs no N = 1 figure in either seed (docs/loki_model_choices.md, "KL weight").
 * **Goal teacher forcing** (``goal_teacher_forcing``; paper and default 1): the z = 0 goal for half of the
@@ -204,6 +205,7 @@ class LokiModel(ForecastModel):
         alpha_kl: float = 1.0,
         alpha_goal: float = 1.0,
         alpha_mode: float = 1.0,
+        pedestrian_alpha_mode: float | None = None,
         mode_distance: str = "squared",
         position_weight: float = 0.0,
         goal_teacher_forcing: float = 1.0,
@@ -249,6 +251,7 @@ class LokiModel(ForecastModel):
         self.oracle_intention_hz = oracle_intention_hz
         self.lambda_gpn, self.lambda_intent, self.lambda_traj = lambda_gpn, lambda_intent, lambda_traj
         self.alpha_kl, self.alpha_goal, self.alpha_mode = alpha_kl, alpha_goal, alpha_mode
+        self.pedestrian_alpha_mode = pedestrian_alpha_mode
         if mode_distance not in ("squared", "euclidean"):
             raise ValueError(f"mode_distance={mode_distance!r}; expected 'squared' or 'euclidean'")
         self.mode_distance, self.position_weight = mode_distance, position_weight
@@ -483,6 +486,11 @@ class LokiModel(ForecastModel):
         if self.mode_distance == "euclidean":  # minimised by the geometric median: the FDE-optimal single goal
             mode_error = (mode_error + 1e-9).sqrt()
         gpn_mode = _masked_mean(mode_error, gpn_mask)
+        if self.pedestrian_alpha_mode is None:
+            mode_term = self.alpha_mode * gpn_mode
+        else:  # the pedestrians' own weight (their N = 20 goals spread wider without the term)
+            weight = torch.where(batch.agent_type == schema.PEDESTRIAN, self.pedestrian_alpha_mode, self.alpha_mode)
+            mode_term = _masked_mean(weight * mode_error, gpn_mask)
 
         # Training conditions on the ground-truth goal (the paper), for a random fraction
         # ``goal_teacher_forcing`` of the agents; the others, and agents without a ground-truth
@@ -514,7 +522,7 @@ class LokiModel(ForecastModel):
         traj_pos = _masked_mean((out.velocity.cumsum(dim=1) - true_offset).norm(dim=-1), pos_mask)
 
         intent = self.intention_loss(batch, out_intent) if self.use_intention else traj.new_zeros(())
-        gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal + self.alpha_mode * gpn_mode
+        gpn = self.alpha_kl * gpn_kl + self.alpha_goal * gpn_goal + mode_term
         total = (self.lambda_gpn * gpn + self.lambda_intent * intent
                  + self.lambda_traj * (traj + self.position_weight * traj_pos))
         return {"gpn_kl": gpn_kl, "gpn_goal": gpn_goal, "gpn_mode": gpn_mode, "intent": intent, "traj": traj,
