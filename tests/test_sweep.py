@@ -76,6 +76,21 @@ def test_a_killed_sweep_resumes_without_rerunning_finished_jobs(tmp_path: Path) 
     assert [r.status for r in read_status(tmp_path / "sweep.json")] == ["skipped", "complete", "complete"]
 
 
+def test_record_only_writes_the_grid_of_jobs_copied_in_and_launches_nothing(tmp_path: Path) -> None:
+    """Jobs of one grid run as two sweeps in two folders, the second's copied into the first:
+    record_only lists the whole grid in the first's sweep.json, the copied job complete."""
+    assert run_app(tmp_path / "a", "x=1").returncode == 0
+    assert run_app(tmp_path / "b", "x=3").returncode == 0
+    (tmp_path / "b" / "x=3").rename(tmp_path / "a" / "x=3")
+    recorded = run_app(tmp_path / "a", "hydra.sweeper.record_only=true")
+    assert recorded.returncode == 0, recorded.stderr
+    assert "3 jobs recorded, 2 complete, 1 not (record_only: nothing launched)" in recorded.stderr + recorded.stdout
+    assert launched(tmp_path / "a") == ["1"] and not (tmp_path / "a" / "x=2").exists()
+    status = {r.dir: r.status for r in read_status(tmp_path / "a" / "sweep.json")}
+    assert status == {"x=1": "skipped", "x=2": "pending", "x=3": "skipped"}
+    assert sweep_main(["status", str(tmp_path / "a")]) == 1  # x=2 still to run
+
+
 def test_resume_refuses_job_folders_numbered_by_launch_order(tmp_path: Path) -> None:
     result = run_app(tmp_path, "hydra.sweeper.resume=true", "hydra.sweep.subdir=${hydra.job.num}")
     assert result.returncode != 0 and "depends on the job number" in result.stderr

@@ -7,7 +7,11 @@ bookkeeping lives in :mod:`loki_exp.sweep`. Compared with the basic sweeper:
   interrupted sweep) skips every job whose metrics.json is complete; the others are launched, through
   whichever launcher is configured (basic, joblib, submitit);
 * every job runs even when some fail; the sweep then raises :class:`~loki_exp.sweep.SweepFailed`
-  naming each failed job (Hydra exits non-zero), after writing the grid and outcomes to sweep.json.
+  naming each failed job (Hydra exits non-zero), after writing the grid and outcomes to sweep.json;
+* ``record_only=true`` writes the grid and each job's state on disk to sweep.json and launches
+  nothing: for a grid whose jobs ran as several sweeps (on two cores, or in two sessions) and were
+  copied into one folder, so that the tables read the whole grid with the jobs still to run marked
+  missing.
 
 The flag is a sweeper setting, not a task override such as ``+resume=true``: a task override would
 enter every job's ``override_dirname`` and so move the job folders that resuming has to find.
@@ -38,6 +42,7 @@ class ResumableSweeperConf:
     max_batch_size: Optional[int] = None
     params: Optional[Dict[str, str]] = None
     resume: bool = False
+    record_only: bool = False
 
 
 ConfigStore.instance().store(group="hydra/sweeper", name="resumable", node=ResumableSweeperConf, provider="loki_exp")
@@ -47,9 +52,10 @@ class ResumableSweeper(basic_sweeper.BasicSweeper):
     """The basic sweeper's grid, minus the finished jobs when resuming; failures named at the end."""
 
     def __init__(self, max_batch_size: Optional[int], params: Optional[Dict[str, str]] = None,
-                 resume: bool = False) -> None:
+                 resume: bool = False, record_only: bool = False) -> None:
         super().__init__(max_batch_size=max_batch_size, params=params)
-        self.resume = bool(resume)
+        self.record_only = bool(record_only)
+        self.resume = bool(resume) or self.record_only  # what is recorded is what a resume would skip
 
     def job_config(self, overrides: Sequence[str], index: int) -> DictConfig:
         """The job's composed config, numbered as the launcher numbers it."""
@@ -115,6 +121,10 @@ class ResumableSweeper(basic_sweeper.BasicSweeper):
         todo = [r for r in records if r.status == bookkeeping.PENDING]
         extra = {"config_name": self.config.hydra.job.config_name, "sweep_dir": str(sweep_dir)}
         bookkeeping.write_status(sweep_dir, records, extra)
+        if self.record_only:
+            log.info("sweep %s: %d jobs recorded, %d complete, %d not (record_only: nothing launched)",
+                     sweep_dir, len(records), len(records) - len(todo), len(todo))
+            return []
         log.info("sweep %s: %d jobs, %d to run, %d skipped", sweep_dir, len(records), len(todo), len(records) - len(todo))
         size = self.max_batch_size if self.max_batch_size and self.max_batch_size > 0 else max(len(todo), 1)
         returns: List[Sequence[JobReturn]] = []
