@@ -1,0 +1,5 @@
+- +experiment=cv_ethucy
+- data.split=eth
+- seed=1
+- schedule=cpu
+- launcher=joblib

@@ -1,0 +1,5 @@
+- +experiment=cv_ethucy
+- data.split=hotel
+- seed=1
+- schedule=cpu
+- launcher=joblib

@@ -1,0 +1,5 @@
+- +experiment=cv_ethucy
+- data.split=zara2
+- seed=1
+- schedule=cpu
+- launcher=joblib

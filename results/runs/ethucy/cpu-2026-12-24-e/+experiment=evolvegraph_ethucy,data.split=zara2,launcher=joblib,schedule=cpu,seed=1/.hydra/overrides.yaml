@@ -1,0 +1,5 @@
+- +experiment=evolvegraph_ethucy
+- data.split=zara2
+- seed=1
+- schedule=cpu
+- launcher=joblib
