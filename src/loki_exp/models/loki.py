@@ -488,7 +488,7 @@ class LokiModel(ForecastModel):
         gpn_mode = _masked_mean(mode_error, gpn_mask)
         if self.pedestrian_alpha_mode is None:
             mode_term = self.alpha_mode * gpn_mode
-        else:  # the pedestrians' own weight (their N = 20 goals spread wider without the term)
+        else:  # the pedestrians' own weight (docs/loki_model_choices.md, "The N = 1 goal")
             weight = torch.where(batch.agent_type == schema.PEDESTRIAN, self.pedestrian_alpha_mode, self.alpha_mode)
             mode_term = _masked_mean(weight * mode_error, gpn_mask)
 

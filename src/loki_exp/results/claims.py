@@ -32,13 +32,12 @@ from loki_exp.data import schema
 from loki_exp.metric_keys import metric_key, parse, step_prefix
 from loki_exp.results.collect import complete
 from loki_exp.results.published import PUBLISHED_LOKI
-from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, LOKI_PROTOCOL, expected_seeds, method_label, \
-    protocol_key, run_value, table_runs
+from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, LOKI_PROTOCOL, REFERENCE_METHOD as REFERENCE, \
+    expected_seeds, method_label, protocol_key, run_value, table_runs
 
 #: The paper's ordering of Table 3's vehicle minADE, best first.
 PAPER_ORDER: tuple[str, ...] = ("ours_ic_sg", "ours_ic", "ours", "pecnet", "evolvegraph", "stgcnn", "sgan")
-#: The reference placed in our ordering (not part of the paper's).
-REFERENCE = "cv"
+# REFERENCE (tables.REFERENCE_METHOD): the reference placed in our ordering (not part of the paper's).
 ORACLE = "ours_ic_oracle"
 #: Annotation frequencies of the paper's figure compared by the claims, highest and lowest.
 FULL_HZ, LOWEST_HZ = 5.0, 1.0
