@@ -4,6 +4,7 @@ import pytest
 import torch
 from scenes import make_batch
 
+from loki_exp.data import schema
 from loki_exp.models.agent_frame import AgentFrame
 from loki_exp.models.loki import LokiModel
 from loki_exp.models.observed_scene import relative_motion
@@ -46,6 +47,19 @@ def test_a_neighbours_last_position_reaches_who_the_switch_says(scene_context, u
     changed = [not torch.allclose(b[recv], a[recv], atol=1e-7) for b, a in zip(before, after)]
     reads = scene_context != "none" and use_scene_graph
     assert changed == [reads and scene_context == "goal", reads, reads and scene_context == "goal"]
+
+
+def test_goal_pedestrians_gives_only_the_pedestrians_goals_the_scene():
+    batch = make_batch(seed=7)
+    pedestrian = batch.agent_type == schema.PEDESTRIAN
+    net = model(scene_context="goal_pedestrians")
+    goal_context, decoder_context, _ = contexts_and_goal(net, batch)
+    with torch.no_grad():
+        own_history = net.encode_observation(batch, net.frames(batch)[0])
+    assert pedestrian.any() and (~pedestrian).any()
+    assert not torch.allclose(decoder_context, own_history, atol=1e-7)  # the scene is read
+    assert torch.equal(goal_context[pedestrian], decoder_context[pedestrian])
+    assert torch.equal(goal_context[~pedestrian], own_history[~pedestrian])
 
 
 def test_goal_reads_road_nodes_through_their_edges_only():

@@ -56,5 +56,5 @@ dropout_masks: bernoulli  # torch's masks (every committed run); uniform: thresh
 intent_weight_power: 0.5  # 1 = the paper's inverse-frequency intention weights; 0.5 = their square root
 agent_radius: 20.0  # m, agent-agent edges (supplement B.3)
 road_radius: 35.0  # m, road entrance/exit -> agent edges
-scene_context: none  # beyond the paper: c reads the last observed scene graph (models.observed_scene) for the decoder's h0 (decoder) or also for the goal network (goal); none = the paper
+scene_context: none  # beyond the paper: c reads the last observed scene graph (models.observed_scene) for the decoder's h0 (decoder), also for the goal network (goal), or for the decoder and the pedestrians' goals only (goal_pedestrians); none = the paper
 traffic_light_input: false  # beyond the paper: the encoder also reads the camera view's traffic-light colours and whether the agent is on the ego's road (schema.SIGNAL_COLUMNS): true (every agent) | vehicles (pedestrians read 'unknown')

@@ -42,7 +42,8 @@ benchmark, ``small`` preset; N = 1 ADE, vehicles / pedestrians, unless stated):
   on validation, −3.7 % held-out (docs/loki_model_choices.md, "Pedestrians' base").
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper and
   default ``none``): c' = c + TransformerConv(c, e) on the last observed scene graph; with ``decoder``
-  within the seed spread (docs/loki_model_choices.md, "Observed scene before decoding").
+  within the seed spread; ``goal`` and ``goal_pedestrians`` (the pedestrians' goals only) did not lower the
+  pedestrians' N = 20 (docs/loki_model_choices.md, "Observed scene before decoding").
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): so that pedestrians'
   errors count in the loss (docs/loki_model_choices.md, "Units per agent type").
 * **The N = 1 goal** (``alpha_mode`` 1, beyond the paper's L_GPN): ||D(c, z = 0) − G||² is added to L_GPN,
@@ -156,6 +157,9 @@ NUM_SIGNAL_FLAGS = len(schema.SIGNAL_COLUMNS)  # 5, with traffic_light_input (be
 ANCHORS_ALONG_CONSTANT_VELOCITY = {"constant_velocity": 1.0, "half_constant_velocity": 0.5, "stay": 0.0}
 #: Fixed goals that ``goal_anchors`` can put among the N > 1 goals (:meth:`LokiModel.anchor_goals`).
 GOAL_ANCHORS = ("mode", *ANCHORS_ALONG_CONSTANT_VELOCITY)
+#: Who reads the observed scene (beyond the paper): nobody (the paper), the decoder's h0, also the goal
+#: network, or the goal network of pedestrians only (vehicles' goals as the paper's).
+SCENE_CONTEXTS = ("none", "decoder", "goal", "goal_pedestrians")
 
 
 def oracle_intentions(fut_intent: Tensor, agent_type: Tensor, stride: int) -> Tensor:
@@ -283,8 +287,8 @@ class LokiModel(ForecastModel):
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS + bool(traffic_light_input) * NUM_SIGNAL_FLAGS, encoder_hidden)
         # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder) or
         # for the goal network as well (goal).
-        if scene_context not in ("none", "decoder", "goal"):
-            raise ValueError(f"scene_context={scene_context!r}; expected 'none', 'decoder' or 'goal'")
+        if scene_context not in SCENE_CONTEXTS:
+            raise ValueError(f"scene_context={scene_context!r}; expected one of {', '.join(SCENE_CONTEXTS)}")
         self.scene_context = scene_context
         self.observed_scene = ObservedSceneContext(encoder_hidden, edge_attr_sizes) if scene_context != "none" else None
         # Long-term goal proposal network (PECNet CVAE), conditioned on the 64-d history encoding.
@@ -419,7 +423,11 @@ class LokiModel(ForecastModel):
         if self.observed_scene is None:
             return c, c
         scene = self.observed_scene(batch, c, frame.to_world(cv_step), frame, self.use_scene_graph)
-        return (scene if self.scene_context == "goal" else c), scene
+        if self.scene_context == "goal":
+            return scene, scene
+        if self.scene_context == "goal_pedestrians":
+            return torch.where((batch.agent_type == schema.PEDESTRIAN)[:, None], scene, c), scene
+        return c, scene
 
     def ground_truth_goal(self, batch: SceneBatch, frame: AgentFrame | None = None,
                           cv_step: Tensor | None = None) -> Tensor:
