@@ -1,0 +1,5 @@
+- +experiment=evolvegraph_ethucy
+- data.split=hotel
+- seed=1
+- schedule=cpu
+- launcher=joblib

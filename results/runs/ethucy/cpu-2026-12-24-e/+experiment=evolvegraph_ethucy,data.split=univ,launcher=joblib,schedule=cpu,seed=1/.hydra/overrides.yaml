@@ -1,0 +1,5 @@
+- +experiment=evolvegraph_ethucy
+- data.split=univ
+- seed=1
+- schedule=cpu
+- launcher=joblib
