@@ -285,8 +285,8 @@ class LokiModel(ForecastModel):
             raise ValueError(f"traffic_light_input={traffic_light_input!r}; expected false, true or 'vehicles'")
         self.traffic_light_input = traffic_light_input
         self.encoder_past = nn.GRUCell(ENCODER_INPUTS + bool(traffic_light_input) * NUM_SIGNAL_FLAGS, encoder_hidden)
-        # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder) or
-        # for the goal network as well (goal).
+        # Beyond the paper: the encoding reads the observed scene, for the decoder's h0 (decoder), for
+        # the goal network as well (goal), or for the pedestrians' goal network only (goal_pedestrians).
         if scene_context not in SCENE_CONTEXTS:
             raise ValueError(f"scene_context={scene_context!r}; expected one of {', '.join(SCENE_CONTEXTS)}")
         self.scene_context = scene_context

@@ -10,8 +10,10 @@ proposed, with one message-passing step of the same form as the decoder's:
     c'_i = c_i + TransformerConv([c, r], e)_i,   e_ij = MLP(Δp_ij, v_j, v_i, v_j − v_i)
 
 over the last observed frame's radius graph (agents within 20 m, road entrance/exit nodes within
-35 m), every edge vector in the receiver's frame and units. ``goal_scene_context`` switches it; off
-is the paper's goal network. With the scene graph off (the SG ablation) it has no edges.
+35 m), every edge vector in the receiver's frame and units. ``LokiModel(scene_context=...)`` says who
+reads c': the decoder's h0 only (``decoder``), every goal too (``goal``), or the pedestrians' goals
+too (``goal_pedestrians``); ``none`` is the paper. With the scene graph off (the SG ablation) it has
+no edges.
 """
 
 from __future__ import annotations
