@@ -43,7 +43,8 @@ benchmark, ``small`` preset; N = 1 ADE, vehicles / pedestrians, unless stated):
 * **Observed scene before decoding** (``scene_context``, :mod:`loki_exp.models.observed_scene`; paper and
   default ``none``): c' = c + TransformerConv(c, e) on the last observed scene graph; with ``decoder``
   within the seed spread; ``goal`` and ``goal_pedestrians`` (the pedestrians' goals only) did not lower the
-  pedestrians' N = 20 (docs/loki_model_choices.md, "Observed scene before decoding").
+  pedestrians' N = 20 in two seeds, and ``goal`` cost the vehicles' N = 1 9 % (docs/loki_model_choices.md,
+  "Observed scene before decoding").
 * **Units per agent type** (``vehicle_scale`` 1 m, ``pedestrian_scale`` 0.25 m): so that pedestrians'
   errors count in the loss (docs/loki_model_choices.md, "Units per agent type").
 * **The N = 1 goal** (``alpha_mode`` 1, beyond the paper's L_GPN): ||D(c, z = 0) − G||² is added to L_GPN,

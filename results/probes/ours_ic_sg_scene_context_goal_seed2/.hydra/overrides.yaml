@@ -1,0 +1,5 @@
+- +experiment=ours_ic_sg
+- seed=2
+- threads=1
+- test=false
+- model.scene_context=goal
