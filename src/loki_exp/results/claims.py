@@ -32,12 +32,11 @@ from loki_exp.data import schema
 from loki_exp.metric_keys import metric_key, parse, step_prefix
 from loki_exp.results.collect import complete
 from loki_exp.results.published import PUBLISHED_LOKI
-from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, LOKI_PROTOCOL, REFERENCE_METHOD as REFERENCE, \
+from loki_exp.results.tables import CATEGORY_LABELS, AGENT_LABELS, LOKI_PROTOCOL, REFERENCE_METHOD, \
     expected_seeds, method_label, protocol_key, run_value, table_runs
 
 #: The paper's ordering of Table 3's vehicle minADE, best first.
 PAPER_ORDER: tuple[str, ...] = ("ours_ic_sg", "ours_ic", "ours", "pecnet", "evolvegraph", "stgcnn", "sgan")
-# REFERENCE (tables.REFERENCE_METHOD): the reference placed in our ordering (not part of the paper's).
 ORACLE = "ours_ic_oracle"
 #: Annotation frequencies of the paper's figure compared by the claims, highest and lowest.
 FULL_HZ, LOWEST_HZ = 5.0, 1.0
@@ -122,7 +121,7 @@ def ade_key(stage: str, n: int, category: str, protocol: str | None = None) -> C
 def ordering_claim(runs: pd.DataFrame, stage: str, n_multi: int, expected: int, protocol: str | None) -> Claim:
     """Claim 1: Table 3's ordering of the methods on vehicles (N = 20), and where the reference falls."""
     key = ade_key(stage, n_multi, "vehicle", protocol)
-    means = {m: seed_values(runs, m, key) for m in PAPER_ORDER + (REFERENCE,)}
+    means = {m: seed_values(runs, m, key) for m in PAPER_ORDER + (REFERENCE_METHOD,)}  # the reference placed in our ordering
     paper = " < ".join(f"{method_label(m)} {PUBLISHED_LOKI[20][m]['vehicle'][0]:.2f}" for m in PAPER_ORDER)
     claim = f"Vehicles, minADE (N = {n_multi}): {' < '.join(method_label(m) for m in PAPER_ORDER)}"
     absent = [m for m in PAPER_ORDER if means[m].empty]
